@@ -1,0 +1,1 @@
+# the fringe binary (added with the pipeline)

@@ -1,0 +1,56 @@
+# Build helpers shared by every module. One module = one library target `fringe_<name>`
+# with the alias `fringe::<name>`; its link list is the module dependency graph.
+
+add_library(fringe_compile_options INTERFACE)
+target_compile_options(fringe_compile_options INTERFACE
+  $<$<CXX_COMPILER_ID:GNU,Clang>:-Wall -Wextra -Wno-unused-parameter>
+  $<$<AND:$<CXX_COMPILER_ID:GNU,Clang>,$<CONFIG:Release>>:-O3>)
+if(FRINGE_NATIVE)
+  target_compile_options(fringe_compile_options INTERFACE
+    $<$<CXX_COMPILER_ID:GNU,Clang>:-march=native>)
+endif()
+install(TARGETS fringe_compile_options EXPORT fringeTargets)
+
+# fringe_add_module(NAME <name> SOURCES <.cc...> [PUBLIC_DEPS ...] [PRIVATE_DEPS ...])
+function(fringe_add_module)
+  cmake_parse_arguments(ARG "" "NAME" "SOURCES;PUBLIC_DEPS;PRIVATE_DEPS" ${ARGN})
+  set(target fringe_${ARG_NAME})
+  add_library(${target} ${ARG_SOURCES})
+  add_library(fringe::${ARG_NAME} ALIAS ${target})
+  target_include_directories(${target} PUBLIC
+    $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/src>
+    $<INSTALL_INTERFACE:include>)
+  target_link_libraries(${target}
+    PUBLIC ${ARG_PUBLIC_DEPS} fringe_compile_options
+    PRIVATE ${ARG_PRIVATE_DEPS})
+  set_target_properties(${target} PROPERTIES EXPORT_NAME ${ARG_NAME}
+                                             POSITION_INDEPENDENT_CODE ON)
+  install(TARGETS ${target} EXPORT fringeTargets
+          ARCHIVE DESTINATION lib LIBRARY DESTINATION lib)
+  install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION include/fringe/${ARG_NAME}
+          FILES_MATCHING PATTERN "*.h" PATTERN "*_test*" EXCLUDE)
+endfunction()
+
+# fringe_add_test(<module> <name> [extra libraries...]): builds <name>.cc of the current
+# folder into a GoogleTest binary registered with CTest as `<module>/<name>`.
+function(fringe_add_test module name)
+  if(NOT FRINGE_BUILD_TESTS)
+    return()
+  endif()
+  set(target fringe_${module}_${name})
+  add_executable(${target} ${name}.cc)
+  target_link_libraries(${target} PRIVATE fringe::${module} ${ARGN} GTest::gtest GTest::gmock
+                                          GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    FRINGE_SHARED_DATA_DIR="${FRINGE_SHARED_DATA_DIR}")
+  add_test(NAME ${module}/${name} COMMAND ${target})
+  set_tests_properties(${module}/${name} PROPERTIES TIMEOUT 600)
+endfunction()
+
+# fringe_add_benchmark(<name> <source> <libraries...>): a Google Benchmark binary in bench/.
+function(fringe_add_benchmark name source)
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE ${ARGN} benchmark::benchmark)
+  target_compile_definitions(${name} PRIVATE
+    FRINGE_SHARED_DATA_DIR="${FRINGE_SHARED_DATA_DIR}")
+endfunction()

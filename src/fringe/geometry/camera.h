@@ -1,0 +1,51 @@
+// Pinhole + OpenCV (Brown–Conrady, rational, thin-prism, tilt) distortion camera and
+// projector models, and the camera + projector calibration.
+//
+// Conventions (DESIGN.md §2): mm and radians, OpenCV axes, pixel centres at integers.
+// proj_from_cam maps camera-frame points into the projector frame: X_proj = R·X_cam + T.
+#pragma once
+
+#include <Eigen/Core>
+
+#include <string>
+#include <vector>
+
+namespace fringe {
+
+/// A pinhole device (camera or projector) with OpenCV distortion.
+struct PinholeModel {
+  int width = 0;                 ///< pixels.
+  int height = 0;                ///< pixels.
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  ///< [[fx, s, cx], [0, fy, cy], [0, 0, 1]].
+  std::vector<double> dist;      ///< OpenCV order; 0, 4, 5, 8, 12 or 14 terms.
+
+  /// Finite positive focal lengths, finite K, K(2,:) = (0,0,1), positive size, a legal number
+  /// of finite distortion terms. On failure returns false and says why (naming the key).
+  bool IsValid(std::string* why) const;
+
+  /// Distorted normalized coordinates of undistorted normalized (x, y) = (X/Z, Y/Z).
+  Eigen::Vector2d Distort(const Eigen::Vector2d& normalized) const;
+  /// Inverse of Distort, solved iteratively to |Distort(result) - distorted| < 1e-12.
+  Eigen::Vector2d Undistort(const Eigen::Vector2d& distorted_normalized) const;
+  /// Pixel of a point in this device's frame (Z > 0 expected).
+  Eigen::Vector2d Project(const Eigen::Vector3d& point) const;
+  /// Undistorted viewing ray (x, y, 1) of a pixel, in this device's frame.
+  Eigen::Vector3d Ray(const Eigen::Vector2d& pixel) const;
+  bool HasDistortion() const;
+};
+
+/// Camera + projector calibration (fringe-calibration/1).
+struct Calibration {
+  PinholeModel camera;
+  PinholeModel projector;
+  Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  ///< proj_from_cam rotation.
+  Eigen::Vector3d T = Eigen::Vector3d::Zero();      ///< proj_from_cam translation, mm.
+
+  /// Both devices valid, R a proper rotation (|R^T R - I| < 1e-6, det R > 0), T finite and
+  /// non-zero (a baseline is needed to triangulate). On failure returns false and says why.
+  bool IsValid(std::string* why) const;
+  /// Projector centre in the camera frame: -R^T T.
+  Eigen::Vector3d ProjectorCenterInCamera() const;
+};
+
+}  // namespace fringe

@@ -1,0 +1,58 @@
+// fringe-scan/1 manifests and the scans they describe (docs/formats.md).
+#pragma once
+
+#include "fringe/core/progress.h"
+#include "fringe/geometry/camera.h"
+#include "fringe/pattern/pattern.h"
+
+#include <opencv2/core.hpp>
+
+#include <filesystem>
+#include <string>
+#include <vector>
+
+namespace fringe {
+
+/// One image of a scan and the pattern it shows.
+struct ScanImage {
+  std::filesystem::path file;  ///< as written in the manifest (relative to it, or absolute).
+  PatternSpec pattern;
+};
+
+/// The content of a scan.json.
+struct ScanManifest {
+  std::filesystem::path calibration;  ///< as written; empty when the manifest has none.
+  std::vector<ScanImage> images;
+};
+
+/// Reads and validates a fringe-scan/1 manifest. Throws IoError (unreadable file) or
+/// FormatError naming the file and key, e.g. "scan.json: images[3].pattern.kind: unknown kind
+/// \"dots\" (expected sinusoid, gray or flat)".
+ScanManifest ReadScanManifest(const std::filesystem::path& path);
+
+/// Writes a fringe-scan/1 manifest (pretty-printed JSON).
+void WriteScanManifest(const ScanManifest& manifest, const std::filesystem::path& path);
+
+/// A loaded scan: manifest, calibration and images, all checked for consistency.
+struct Scan {
+  std::filesystem::path manifest_path;
+  ScanManifest manifest;
+  Calibration calibration;
+  std::vector<cv::Mat> images;  ///< CV_8UC1 or CV_16UC1, all the same size and depth.
+  int bit_depth = 8;            ///< 8 or 16.
+};
+
+/// Loads a scan.json, its calibration and every image. Checks: every file exists and is a
+/// PNG/TIFF/BMP image; all images share size and bit depth; the image size equals the
+/// calibration's camera size; each pattern is valid. Colour images are converted to grey
+/// (noted in the log); 16-bit stays 16-bit. Errors name the file and image index.
+/// `calibration_override` (non-empty) replaces the manifest's calibration file.
+Scan LoadScan(const std::filesystem::path& manifest_path,
+              const std::filesystem::path& calibration_override = {},
+              const ProgressCallback& progress = {});
+
+/// Reads one camera image as CV_8UC1 or CV_16UC1. Throws IoError when missing, FormatError
+/// when not a decodable image or of an unsupported depth.
+cv::Mat ReadCameraImage(const std::filesystem::path& path);
+
+}  // namespace fringe
