@@ -1,0 +1,233 @@
+// The `fringe` command line: one binary, one subcommand per job (see docs/cli.md).
+// It parses flags into the pipeline's job structs and prints their summaries; errors become
+// one line on stderr and exit code 2.
+#include "fringe/core/error.h"
+#include "fringe/core/progress.h"
+#include "fringe/pipeline/jobs.h"
+
+#include <CLI/CLI.hpp>
+#include <spdlog/spdlog.h>
+
+#include <cstdio>
+#include <iostream>
+#include <string>
+
+namespace {
+
+using fringe::Axis;
+
+struct PatternFlags {
+  std::string periods = "1,8,64";
+  int steps = 4;
+  std::string axis = "x";
+  std::string gray = "none";
+  bool inverted = false;
+  bool flats = false;
+
+  void Add(CLI::App* app) {
+    app->add_option("--periods", periods, "sinusoid frequencies, periods per projector width")
+        ->capture_default_str();
+    app->add_option("--steps", steps, "phase shifts per frequency (>= 3)")->capture_default_str();
+    app->add_option("--axis", axis, "fringe axis: x (vertical fringes), y, or xy")
+        ->check(CLI::IsMember({"x", "y", "xy"}))
+        ->capture_default_str();
+    app->add_option("--gray", gray,
+                    "Gray code: none, complementary (2^bits = 2 x finest periods) or a bit count")
+        ->capture_default_str();
+    app->add_flag("--gray-inverted", inverted, "follow each Gray image by its inverse");
+    app->add_flag("--flats", flats, "append a white and a black image");
+  }
+
+  fringe::PatternSetOptions ToOptions() const {
+    fringe::PatternSetOptions set;
+    set.axes.clear();
+    if (axis.find('x') != std::string::npos) set.axes.push_back(Axis::kX);
+    if (axis.find('y') != std::string::npos) set.axes.push_back(Axis::kY);
+    set.periods = fringe::ParsePeriodsList(periods, "--periods");
+    set.steps = steps;
+    if (gray == "none") {
+      set.gray_bits = 0;
+    } else if (gray == "complementary") {
+      set.gray_bits = -1;
+    } else {
+      try {
+        set.gray_bits = std::stoi(gray);
+      } catch (const std::exception&) {
+        FRINGE_THROW(fringe::InvalidArgumentError)
+            << "--gray \"" << gray << "\": expected none, complementary or a number of bits";
+      }
+    }
+    set.gray_inverted = inverted;
+    set.flats = flats;
+    return set;
+  }
+};
+
+void Print(const nlohmann::json& report, bool json) {
+  if (json) {
+    std::cout << report.dump(2) << "\n";
+  } else {
+    std::cout << fringe::SummarizeReport(report);
+  }
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  CLI::App app{
+      "fringe — fringe projection profilometry: patterns, virtual scanner, reconstruction, "
+      "evaluation"};
+  app.require_subcommand(1);
+  app.set_version_flag("--version", std::string("fringe 0.1.0"));
+  bool quiet = false;
+  app.add_flag("-q,--quiet", quiet, "no progress bar");
+
+  // patterns
+  fringe::PatternsJob patterns_job;
+  PatternFlags patterns_flags;
+  std::string patterns_out;
+  CLI::App* patterns = app.add_subcommand(
+      "patterns", "write projector pattern PNGs and a scan.json template for the captures");
+  patterns_flags.Add(patterns);
+  patterns->add_option("--width", patterns_job.width, "projector width, pixels")
+      ->capture_default_str();
+  patterns->add_option("--height", patterns_job.height, "projector height, pixels")
+      ->capture_default_str();
+  patterns->add_option("--gamma", patterns_job.gamma, "pre-compensate a projector gamma")
+      ->capture_default_str();
+  patterns->add_option("-o,--output", patterns_out, "output folder")->required();
+
+  // simulate
+  fringe::SimulateJob simulate_job;
+  PatternFlags simulate_flags;
+  std::string simulate_out;
+  CLI::App* simulate =
+      app.add_subcommand("simulate", "render a virtual scan (fringe-scan/1 + ground truth)");
+  simulate->add_option("--scene", simulate_job.scene, "built-in scene name or scene JSON file")
+      ->capture_default_str();
+  simulate_flags.Add(simulate);
+  simulate->add_option("--noise", simulate_job.noise_sigma_dn,
+                       "Gaussian sensor noise sigma, grey levels (default: the scene's)");
+  simulate->add_option("--bit-depth", simulate_job.bit_depth, "8 or 16 (default: the scene's)")
+      ->check(CLI::IsMember({0, 8, 16}));
+  simulate->add_option("--seed", simulate_job.seed, "noise seed (default: the scene's)");
+  simulate->add_option("--camera-width", simulate_job.camera_width,
+                       "rescale the scene's camera to this width (same field of view)");
+  simulate->add_option("-o,--output", simulate_out, "output folder")->required();
+
+  // reconstruct
+  fringe::ReconstructJob reconstruct_job;
+  std::string scan_path, cloud_path, xyz_path, report_path, calib_path, previews_path;
+  std::string unwrap_name = "auto";
+  bool ascii = false, no_repair = false, no_normals = false, both_axes = false;
+  CLI::App* reconstruct =
+      app.add_subcommand("reconstruct", "scan.json in, metric point cloud out");
+  reconstruct->add_option("scan", scan_path, "fringe-scan/1 manifest")
+      ->required()
+      ->check(CLI::ExistingFile);
+  reconstruct->add_option("-o,--output", cloud_path, "PLY point cloud to write")->required();
+  reconstruct->add_option("--xyz-map", xyz_path, "also write an organized XYZ map (TIFF)");
+  reconstruct->add_option("--report", report_path, "also write a JSON report");
+  reconstruct->add_option("--previews", previews_path, "also write PNG previews to this folder");
+  reconstruct->add_option("--calibration", calib_path, "use this calibration, not the scan's");
+  reconstruct->add_option("--unwrap", unwrap_name, "temporal unwrapping: auto, hierarchical, gray")
+      ->check(CLI::IsMember({"auto", "hierarchical", "gray"}))
+      ->capture_default_str();
+  reconstruct
+      ->add_option("--min-modulation", reconstruct_job.options.min_modulation_8bit,
+                   "fringe modulation threshold, 8-bit grey levels (scaled for 16-bit)")
+      ->capture_default_str();
+  reconstruct->add_flag("--no-repair", no_repair, "skip the fringe-order consistency pass");
+  reconstruct->add_flag("--both-axes", both_axes,
+                        "triangulate from projector column and row when both are coded");
+  reconstruct->add_flag("--ascii", ascii, "write ASCII PLY instead of binary");
+  reconstruct->add_flag("--no-normals", no_normals, "leave normals out of the PLY");
+
+  // evaluate
+  fringe::EvaluateJob evaluate_job;
+  std::string eval_cloud, eval_truth, eval_scan, eval_report, eval_png;
+  CLI::App* evaluate = app.add_subcommand(
+      "evaluate", "compare a reconstruction with the ground truth of a simulated scan");
+  evaluate->add_option("cloud", eval_cloud, "PLY cloud or XYZ-map TIFF")
+      ->required()
+      ->check(CLI::ExistingFile);
+  evaluate->add_option("--truth", eval_truth, "truth folder written by `fringe simulate`")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  evaluate->add_option("--scan", eval_scan, "scan.json (default: beside the truth folder)");
+  evaluate->add_option("--report", eval_report, "write the figures as JSON");
+  evaluate->add_option("--error-png", eval_png, "write a false-colour error map");
+  evaluate->add_option("--gross-mm", evaluate_job.gross_outlier_mm, "gross outlier distance")
+      ->capture_default_str();
+
+  // demo
+  fringe::DemoJob demo_job;
+  std::string demo_out = "demo-out";
+  PatternFlags demo_flags;
+  CLI::App* demo = app.add_subcommand(
+      "demo", "simulate the built-in scene, reconstruct and evaluate it into one folder");
+  demo->add_option("-o,--output", demo_out, "output folder")->capture_default_str();
+  demo->add_option("--noise", demo_job.noise_sigma_dn, "sensor noise sigma, grey levels")
+      ->capture_default_str();
+  demo_flags.Add(demo);
+
+  bool json = false;
+  for (CLI::App* sub : {patterns, simulate, reconstruct, evaluate, demo}) {
+    sub->add_flag("--json", json, "print the full JSON summary");
+  }
+
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+
+  const fringe::ProgressCallback progress =
+      quiet ? fringe::ProgressCallback{} : fringe::MakeTerminalProgressBar();
+  try {
+    if (*patterns) {
+      patterns_job.set = patterns_flags.ToOptions();
+      patterns_job.output = patterns_out;
+      Print(fringe::RunPatternsJob(patterns_job), true);
+    } else if (*simulate) {
+      simulate_job.set = simulate_flags.ToOptions();
+      simulate_job.output = simulate_out;
+      Print(fringe::RunSimulateJob(simulate_job, progress), true);
+    } else if (*reconstruct) {
+      reconstruct_job.scan = scan_path;
+      reconstruct_job.cloud = cloud_path;
+      reconstruct_job.xyz_map = xyz_path;
+      reconstruct_job.report = report_path;
+      reconstruct_job.previews = previews_path;
+      reconstruct_job.calibration = calib_path;
+      reconstruct_job.ply_format =
+          ascii ? fringe::PlyFormat::kAscii : fringe::PlyFormat::kBinaryLittleEndian;
+      reconstruct_job.normals = !no_normals;
+      reconstruct_job.options.unwrap = fringe::ParseUnwrapMethod(unwrap_name);
+      reconstruct_job.options.repair_fringe_orders = !no_repair;
+      reconstruct_job.options.use_both_axes = both_axes;
+      Print(fringe::RunReconstructJob(reconstruct_job, progress), json);
+    } else if (*evaluate) {
+      evaluate_job.cloud = eval_cloud;
+      evaluate_job.truth = eval_truth;
+      evaluate_job.scan = eval_scan;
+      evaluate_job.report = eval_report;
+      evaluate_job.error_png = eval_png;
+      Print(fringe::RunEvaluateJob(evaluate_job, progress), json);
+    } else if (*demo) {
+      demo_job.output = demo_out;
+      demo_job.set = demo_flags.ToOptions();
+      const nlohmann::json report = fringe::RunDemoJob(demo_job, progress);
+      Print(report, json);
+      std::cout << "outputs      " << demo_out
+                << "/ (cloud.ply, xyz.tiff, *.png previews, report.json, scan/)\n";
+    }
+  } catch (const fringe::Error& e) {
+    std::fprintf(stderr, "fringe: error: %s\n", e.what());
+    return 2;
+  } catch (const std::exception& e) {
+    std::fprintf(stderr, "fringe: internal error: %s\n", e.what());
+    return 3;
+  }
+  return 0;
+}

@@ -1,0 +1,177 @@
+#include "fringe/eval/fit.h"
+
+#include "fringe/core/error.h"
+
+#include <Eigen/Cholesky>
+#include <Eigen/Eigenvalues>
+
+#include <cmath>
+
+namespace fringe {
+namespace {
+
+// Points whose covariance has an eigenvalue below this fraction of the largest one are taken as
+// flat in that direction: a relative extent sqrt(1e-18) = 1e-9, far below any measurement.
+constexpr double kDegenerateEigenRatio = 1e-18;
+// Gauss–Newton stops when the step is below this, in units of the points' RMS spread.
+constexpr double kStepTolerance = 1e-13;
+constexpr int kMaxIterations = 100;
+constexpr int kMaxStepHalvings = 40;
+
+void CheckFinite(std::span<const Eigen::Vector3d> points, const char* function) {
+  for (size_t i = 0; i < points.size(); ++i) {
+    FRINGE_CHECK(points[i].allFinite())
+        << function << ": point " << i << " (" << points[i].transpose() << ") is not finite";
+  }
+}
+
+// Centroid and covariance (normalised by the point count) of the points.
+void Moments(std::span<const Eigen::Vector3d> points, Eigen::Vector3d* mean,
+             Eigen::Matrix3d* covariance) {
+  Eigen::Vector3d sum = Eigen::Vector3d::Zero();
+  for (const Eigen::Vector3d& p : points) sum += p;
+  *mean = sum / static_cast<double>(points.size());
+  Eigen::Matrix3d c = Eigen::Matrix3d::Zero();
+  for (const Eigen::Vector3d& p : points) {
+    const Eigen::Vector3d d = p - *mean;
+    c.noalias() += d * d.transpose();
+  }
+  *covariance = c / static_cast<double>(points.size());
+}
+
+// Sum of squared radial residuals of normalised points q for centre c and radius r.
+double SphereCost(std::span<const Eigen::Vector3d> q, const Eigen::Vector3d& c, double r) {
+  double cost = 0.0;
+  for (const Eigen::Vector3d& p : q) {
+    const double e = (p - c).norm() - r;
+    cost += e * e;
+  }
+  return cost;
+}
+
+}  // namespace
+
+SphereFit FitSphere(std::span<const Eigen::Vector3d> points) {
+  FRINGE_CHECK_GE(points.size(), size_t{4}) << "FitSphere: a sphere needs at least 4 points";
+  CheckFinite(points, "FitSphere");
+
+  // Centre and scale the points so every quantity below is of order 1.
+  Eigen::Vector3d mean;
+  Eigen::Matrix3d covariance;
+  Moments(points, &mean, &covariance);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(covariance);
+  const Eigen::Vector3d lambda = eigen.eigenvalues();  // ascending
+  FRINGE_CHECK(lambda(0) > kDegenerateEigenRatio * lambda(2))
+      << "FitSphere: the " << points.size()
+      << " points are coplanar or collinear, so no unique sphere passes through them";
+  const double scale = std::sqrt(covariance.trace());
+  std::vector<Eigen::Vector3d> q(points.size());
+  for (size_t i = 0; i < points.size(); ++i) q[i] = (points[i] - mean) / scale;
+
+  // Algebraic fit: |q|² = 2 c·q + d with d = r² - |c|², linear in (c, d).
+  Eigen::Matrix4d ata = Eigen::Matrix4d::Zero();
+  Eigen::Vector4d atb = Eigen::Vector4d::Zero();
+  for (const Eigen::Vector3d& p : q) {
+    const Eigen::Vector4d a(2.0 * p.x(), 2.0 * p.y(), 2.0 * p.z(), 1.0);
+    ata.noalias() += a * a.transpose();
+    atb += a * p.squaredNorm();
+  }
+  const Eigen::Vector4d algebraic = ata.ldlt().solve(atb);
+  Eigen::Vector3d c = algebraic.head<3>();
+  double r2 = algebraic(3) + c.squaredNorm();
+  double r = 0.0;
+  if (std::isfinite(r2) && r2 > 0.0 && c.allFinite()) {
+    r = std::sqrt(r2);
+  } else {  // cannot happen for non-coplanar points, but keep Gauss–Newton well defined
+    c.setZero();
+    r = 1.0;
+  }
+
+  // Gauss–Newton on the geometric residuals e_i = |q_i - c| - r.
+  SphereFit fit;
+  fit.points = static_cast<int>(points.size());
+  double cost = SphereCost(q, c, r);
+  for (int iteration = 0; iteration < kMaxIterations; ++iteration) {
+    Eigen::Matrix4d jtj = Eigen::Matrix4d::Zero();
+    Eigen::Vector4d jte = Eigen::Vector4d::Zero();
+    for (const Eigen::Vector3d& p : q) {
+      const Eigen::Vector3d d = p - c;
+      const double distance = d.norm();
+      Eigen::Vector4d j;
+      if (distance > 0.0) {
+        j << -d / distance, -1.0;
+      } else {
+        j << 0.0, 0.0, 0.0, -1.0;
+      }
+      jtj.noalias() += j * j.transpose();
+      jte += j * (distance - r);
+    }
+    const Eigen::Vector4d step = -jtj.ldlt().solve(jte);
+    if (!step.allFinite()) break;
+    const double step_norm = step.norm();
+    // Accept the full step or the first halving that does not raise the cost.
+    double t = 1.0;
+    bool accepted = false;
+    for (int h = 0; h < kMaxStepHalvings; ++h, t *= 0.5) {
+      const Eigen::Vector3d c_new = c + t * step.head<3>();
+      const double r_new = r + t * step(3);
+      const double cost_new = SphereCost(q, c_new, r_new);
+      if (cost_new <= cost) {
+        c = c_new;
+        r = r_new;
+        cost = cost_new;
+        accepted = true;
+        break;
+      }
+    }
+    if (step_norm <= kStepTolerance * (1.0 + std::abs(r))) {
+      fit.converged = true;
+      break;
+    }
+    if (!accepted) {
+      // No descent along the Gauss–Newton direction: a minimum to rounding precision when the
+      // step is already tiny.
+      fit.converged = step_norm <= 1e-7 * (1.0 + std::abs(r));
+      break;
+    }
+  }
+
+  fit.center = mean + scale * c;
+  fit.radius = scale * std::abs(r);
+  double sum2 = 0.0;
+  for (const Eigen::Vector3d& p : points) {
+    const double e = (p - fit.center).norm() - fit.radius;
+    sum2 += e * e;
+  }
+  fit.rms_mm = std::sqrt(sum2 / static_cast<double>(points.size()));
+  return fit;
+}
+
+PlaneFit FitPlane(std::span<const Eigen::Vector3d> points) {
+  FRINGE_CHECK_GE(points.size(), size_t{3}) << "FitPlane: a plane needs at least 3 points";
+  CheckFinite(points, "FitPlane");
+
+  Eigen::Vector3d mean;
+  Eigen::Matrix3d covariance;
+  Moments(points, &mean, &covariance);
+  const Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eigen(covariance);
+  const Eigen::Vector3d lambda = eigen.eigenvalues();  // ascending
+  FRINGE_CHECK(lambda(1) > kDegenerateEigenRatio * lambda(2))
+      << "FitPlane: the " << points.size()
+      << " points are collinear or coincident, so no unique plane passes through them";
+
+  PlaneFit fit;
+  fit.points = static_cast<int>(points.size());
+  fit.point = mean;
+  fit.normal = eigen.eigenvectors().col(0).normalized();
+  if (fit.normal.dot(mean) > 0.0) fit.normal = -fit.normal;
+  double sum2 = 0.0;
+  for (const Eigen::Vector3d& p : points) {
+    const double d = fit.normal.dot(p - mean);
+    sum2 += d * d;
+  }
+  fit.rms_mm = std::sqrt(sum2 / static_cast<double>(points.size()));
+  return fit;
+}
+
+}  // namespace fringe

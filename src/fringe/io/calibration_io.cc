@@ -1,0 +1,199 @@
+#include "fringe/io/calibration_io.h"
+
+#include "fringe/core/error.h"
+#include "fringe/io/json_util.h"
+
+#include <Eigen/Dense>
+
+#include <algorithm>
+#include <array>
+#include <cmath>
+#include <sstream>
+
+namespace fringe {
+namespace {
+
+using nlohmann::json;
+using nlohmann::ordered_json;
+using namespace io_internal;
+
+constexpr std::string_view kFormat = "fringe-calibration/1";
+/// Largest accepted |R^T R - I| (Frobenius norm): files hold 15-17 significant digits, so a
+/// true rotation is orthonormal to ~1e-15; 1e-6 also admits rotations printed with 7 digits.
+constexpr double kRotationTolerance = 1e-6;
+/// Tolerance on the fixed entries of K (0 and 1), which calibration tools write exactly.
+constexpr double kIntrinsicsTolerance = 1e-12;
+constexpr std::array<std::size_t, 6> kDistortionCounts = {0, 4, 5, 8, 12, 14};
+constexpr long kMaxImageSide = 1 << 16;
+
+// Accepts "fringe-calibration/1" and later minor versions "fringe-calibration/1.<n>".
+bool IsSupportedFormat(const std::string& format, std::string_view expected) {
+  if (format == expected) return true;
+  if (format.size() <= expected.size() + 1 || format.compare(0, expected.size(), expected) != 0 ||
+      format[expected.size()] != '.') {
+    return false;
+  }
+  return std::all_of(format.begin() + expected.size() + 1, format.end(),
+                     [](char c) { return c >= '0' && c <= '9'; });
+}
+
+std::string FormatNumber(double x) {
+  std::ostringstream s;
+  s << x;
+  return s.str();
+}
+
+double ReadFocalLength(const json& value, const std::string& name) {
+  std::string got;
+  if (value.is_number()) {
+    const double f = value.get<double>();
+    if (std::isfinite(f) && f > 0) return f;
+    got = FormatNumber(f);
+  } else if (!IsNonFiniteLiteral(value, &got)) {
+    got = Describe(value);
+  }
+  FRINGE_THROW(FormatError) << name << ": focal length must be finite and > 0 (got " << got
+                            << ")";
+}
+
+long ReadImageSide(const json& object, std::string_view key, const std::string& parent) {
+  const std::string name = KeyName(parent, key);
+  const long side = AsInteger(Require(object, key, parent), name);
+  if (side <= 0 || side > kMaxImageSide) {
+    FRINGE_THROW(FormatError) << name << ": must be a positive number of pixels (<= "
+                              << kMaxImageSide << ") (got " << side << ")";
+  }
+  return side;
+}
+
+Eigen::Matrix3d ReadIntrinsics(const json& value, const std::string& name) {
+  ExpectArray(value, name, 3);
+  for (int r = 0; r < 3; ++r) ExpectArray(value[r], IndexName(name, r), 3);
+  // Focal lengths first, for the most specific message.
+  ReadFocalLength(value[0][0], IndexName(IndexName(name, 0), 0));
+  ReadFocalLength(value[1][1], IndexName(IndexName(name, 1), 1));
+  const Eigen::Matrix3d K = AsMatrix3(value, name);
+  if (std::fabs(K(1, 0)) > kIntrinsicsTolerance) {
+    FRINGE_THROW(FormatError) << IndexName(IndexName(name, 1), 0) << ": must be 0 (got "
+                              << K(1, 0) << ")";
+  }
+  if (std::fabs(K(2, 0)) > kIntrinsicsTolerance || std::fabs(K(2, 1)) > kIntrinsicsTolerance ||
+      std::fabs(K(2, 2) - 1.0) > kIntrinsicsTolerance) {
+    FRINGE_THROW(FormatError) << IndexName(name, 2) << ": must be [0, 0, 1] (got [" << K(2, 0)
+                              << ", " << K(2, 1) << ", " << K(2, 2) << "])";
+  }
+  return K;
+}
+
+std::vector<double> ReadDistortion(const json& value, const std::string& name) {
+  ExpectArray(value, name);
+  if (std::find(kDistortionCounts.begin(), kDistortionCounts.end(), value.size()) ==
+      kDistortionCounts.end()) {
+    FRINGE_THROW(FormatError) << name << ": " << value.size()
+                              << " terms (expected 0, 4, 5, 8, 12 or 14)";
+  }
+  std::vector<double> dist(value.size());
+  for (std::size_t i = 0; i < value.size(); ++i) {
+    dist[i] = AsFiniteNumber(value[i], IndexName(name, i));
+  }
+  return dist;
+}
+
+PinholeModel ReadDevice(const json& root, std::string_view key, const std::string& top) {
+  const std::string name = KeyName(top, key);
+  const json& object = Require(root, key, top);
+  ExpectObject(object, name);
+  PinholeModel device;
+  device.width = static_cast<int>(ReadImageSide(object, "width", name));
+  device.height = static_cast<int>(ReadImageSide(object, "height", name));
+  device.K = ReadIntrinsics(Require(object, "K", name), KeyName(name, "K"));
+  device.dist = ReadDistortion(Require(object, "dist", name), KeyName(name, "dist"));
+  return device;
+}
+
+Eigen::Matrix3d ReadRotation(const json& value, const std::string& name) {
+  const Eigen::Matrix3d R = AsMatrix3(value, name);
+  const double orthonormality = (R.transpose() * R - Eigen::Matrix3d::Identity()).norm();
+  if (!(orthonormality <= kRotationTolerance)) {
+    FRINGE_THROW(FormatError) << name << ": not a rotation (|R^T R - I| = " << orthonormality
+                              << ", expected <= " << kRotationTolerance << ")";
+  }
+  const double det = R.determinant();
+  if (!(det > 0)) {
+    FRINGE_THROW(FormatError) << name << ": not a rotation (det R = " << det
+                              << ": a reflection, expected det R = +1)";
+  }
+  return R;
+}
+
+ordered_json DeviceToJson(const PinholeModel& device, const std::string& name) {
+  ordered_json out;
+  out["width"] = device.width;
+  out["height"] = device.height;
+  out["K"] = MatrixToJson(device.K, name + ".K");
+  ordered_json dist = ordered_json::array();
+  for (std::size_t i = 0; i < device.dist.size(); ++i) {
+    dist.push_back(FiniteForJson(device.dist[i], IndexName(name + ".dist", i)));
+  }
+  out["dist"] = std::move(dist);
+  return out;
+}
+
+}  // namespace
+
+Calibration ReadCalibration(const std::filesystem::path& path) {
+  const json root = ReadJsonFile(path);
+  const std::string file = path.string();
+  const std::string top = file + ":";
+  ExpectObject(root, file);
+
+  const std::string format = AsString(Require(root, "format", top), KeyName(top, "format"));
+  if (!IsSupportedFormat(format, kFormat)) {
+    FRINGE_THROW(FormatError) << KeyName(top, "format") << ": expected \"" << kFormat
+                              << "\" (got \"" << format << "\")";
+  }
+  const std::string units = AsString(Require(root, "units", top), KeyName(top, "units"));
+  if (units != "mm") {
+    FRINGE_THROW(FormatError) << KeyName(top, "units") << ": unsupported units \"" << units
+                              << "\" (expected \"mm\": lengths are millimetres)";
+  }
+  if (const json* model = Find(root, "model")) {
+    const std::string name = AsString(*model, KeyName(top, "model"));
+    if (name != "pinhole") {
+      FRINGE_THROW(FormatError) << KeyName(top, "model") << ": unsupported model \"" << name
+                                << "\" (this version reads \"pinhole\")";
+    }
+  }
+
+  Calibration calibration;
+  calibration.camera = ReadDevice(root, "camera", top);
+  calibration.projector = ReadDevice(root, "projector", top);
+  calibration.R = ReadRotation(Require(root, "R", top), KeyName(top, "R"));
+  calibration.T = AsVector3(Require(root, "T", top), KeyName(top, "T"));
+  if (calibration.T.norm() == 0.0) {
+    FRINGE_THROW(FormatError) << KeyName(top, "T")
+                              << ": zero baseline (camera and projector centres coincide; "
+                                 "triangulation needs a baseline)";
+  }
+  std::string why;
+  if (!calibration.IsValid(&why)) FRINGE_THROW(FormatError) << file << ": " << why;
+  return calibration;
+}
+
+void WriteCalibration(const Calibration& calibration, const std::filesystem::path& path) {
+  std::string why;
+  if (!calibration.IsValid(&why)) {
+    FRINGE_THROW(InvalidArgumentError) << path.string() << ": refusing to write an invalid "
+                                       << "calibration: " << why;
+  }
+  ordered_json out;
+  out["format"] = kFormat;
+  out["units"] = "mm";
+  out["camera"] = DeviceToJson(calibration.camera, "camera");
+  out["projector"] = DeviceToJson(calibration.projector, "projector");
+  out["R"] = MatrixToJson(calibration.R, "R");
+  out["T"] = VectorToJson(calibration.T, "T");
+  WriteJsonFile(out, path);
+}
+
+}  // namespace fringe

@@ -1,0 +1,73 @@
+// Checked access to JSON values for the io formats: every failure throws FormatError whose
+// message names the file and key and what was expected, e.g.
+// "calibration.json: camera.width: expected an integer (got string \"1280\")".
+//
+// A value's name is its parent's name plus the key: a top-level parent is the file name
+// followed by ':' ("scan.json:"), so its children are "scan.json: images"; deeper names are
+// joined with '.' and '[i]' ("scan.json: images[3].pattern.kind").
+#pragma once
+
+#include <Eigen/Core>
+#include <nlohmann/json.hpp>
+
+#include <cstddef>
+#include <filesystem>
+#include <string>
+#include <string_view>
+
+namespace fringe::io_internal {
+
+/// Reads and parses a JSON file. IoError when it cannot be read; FormatError with the
+/// parser's line, column and byte position on a syntax error.
+nlohmann::json ReadJsonFile(const std::filesystem::path& path);
+
+/// True when `value` stands for a non-finite number of the file (NaN, Infinity, -Infinity
+/// as Python writes them, or a literal that overflows a double); `spelled` gets "NaN",
+/// "inf" or "-inf". ReadJsonFile turns such tokens into tagged strings so that errors can
+/// name the key they belong to.
+bool IsNonFiniteLiteral(const nlohmann::json& value, std::string* spelled);
+
+/// Writes `json` pretty-printed (1-space indent) with a trailing newline; IoError on failure.
+void WriteJsonFile(const nlohmann::ordered_json& json, const std::filesystem::path& path);
+
+/// Name of `key` inside the value named `parent` ("f.json:" + "R" -> "f.json: R",
+/// "f.json: camera" + "K" -> "f.json: camera.K").
+std::string KeyName(const std::string& parent, std::string_view key);
+/// Name of element `index` of the array named `parent` ("f.json: T" -> "f.json: T[2]").
+std::string IndexName(const std::string& parent, std::size_t index);
+
+/// Short description of a value for messages: `string "abc"`, `number 1.5`, `array of 3`.
+std::string Describe(const nlohmann::json& value);
+
+/// Throws unless `value` (named `name`) is an object / an array (of `size` entries when
+/// size >= 0).
+void ExpectObject(const nlohmann::json& value, const std::string& name);
+void ExpectArray(const nlohmann::json& value, const std::string& name, long size = -1);
+
+/// The member `key` of the object named `parent`; throws "<name>: missing required key".
+const nlohmann::json& Require(const nlohmann::json& object,
+                              std::string_view key,
+                              const std::string& parent);
+/// The member `key`, or nullptr when absent.
+const nlohmann::json* Find(const nlohmann::json& object, std::string_view key);
+
+/// A finite number (JSON integer or float).
+double AsFiniteNumber(const nlohmann::json& value, const std::string& name);
+/// An integer; a float with an integral value is accepted.
+long AsInteger(const nlohmann::json& value, const std::string& name);
+std::string AsString(const nlohmann::json& value, const std::string& name);
+bool AsBool(const nlohmann::json& value, const std::string& name);
+
+/// A 3×3 matrix written row by row as [[a, b, c], [d, e, f], [g, h, i]], all finite.
+Eigen::Matrix3d AsMatrix3(const nlohmann::json& value, const std::string& name);
+/// A 3-vector [x, y, z], all finite.
+Eigen::Vector3d AsVector3(const nlohmann::json& value, const std::string& name);
+
+/// JSON for a matrix (row by row) or a vector; throws InvalidArgumentError naming `name`
+/// when an entry is not finite (JSON cannot represent NaN or infinity).
+nlohmann::ordered_json MatrixToJson(const Eigen::Matrix3d& m, const std::string& name);
+nlohmann::ordered_json VectorToJson(const Eigen::Vector3d& v, const std::string& name);
+/// Returns `value` when finite, else throws InvalidArgumentError naming `name`.
+double FiniteForJson(double value, const std::string& name);
+
+}  // namespace fringe::io_internal

@@ -1,0 +1,305 @@
+#include "fringe/pipeline/jobs.h"
+
+#include "fringe/core/error.h"
+#include "fringe/eval/evaluate.h"
+#include "fringe/geometry/triangulation.h"
+#include "fringe/io/calibration_io.h"
+#include "fringe/io/ground_truth.h"
+#include "fringe/io/pattern_json.h"
+#include "fringe/io/preview.h"
+#include "fringe/io/scan.h"
+#include "fringe/sim/scene.h"
+#include "fringe/sim/simulator.h"
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <chrono>
+#include <cmath>
+#include <cstdio>
+#include <fstream>
+#include <sstream>
+
+namespace fringe {
+namespace fs = std::filesystem;
+namespace {
+
+void CreateFolder(const fs::path& folder) {
+  std::error_code error;
+  fs::create_directories(folder, error);
+  FRINGE_CHECK_AS(IoError, !error && fs::is_directory(folder))
+      << folder.string() << ": cannot create folder (" << error.message() << ")";
+}
+
+void WriteJsonFile(const nlohmann::json& json, const fs::path& path) {
+  if (path.has_parent_path()) CreateFolder(path.parent_path());
+  std::ofstream file(path);
+  FRINGE_CHECK_AS(IoError, file.good()) << path.string() << ": cannot write";
+  file << json.dump(2) << "\n";
+  FRINGE_CHECK_AS(IoError, file.good()) << path.string() << ": write failed";
+}
+
+void CheckAxisAndOutput(const fs::path& output, const char* job) {
+  FRINGE_CHECK(!output.empty()) << job << ": an output folder is needed";
+}
+
+// Rescales a pinhole device to `width` pixels keeping its field of view (pixel centres at
+// integers: c' = (c + 0.5)·s - 0.5).
+void RescaleDevice(PinholeModel* device, int width) {
+  const double s = static_cast<double>(width) / device->width;
+  device->K(0, 0) *= s;
+  device->K(0, 1) *= s;
+  device->K(1, 1) *= s;
+  device->K(0, 2) = (device->K(0, 2) + 0.5) * s - 0.5;
+  device->K(1, 2) = (device->K(1, 2) + 0.5) * s - 0.5;
+  device->width = width;
+  device->height = static_cast<int>(std::lround(device->height * s));
+}
+
+Scene LoadScene(const std::string& name) {
+  for (const std::string& builtin : BuiltInSceneNames()) {
+    if (builtin == name) return MakeBuiltInScene(name);
+  }
+  if (fs::exists(name)) return ReadSceneJson(name);
+  std::ostringstream names;
+  for (const std::string& builtin : BuiltInSceneNames()) names << " " << builtin;
+  FRINGE_THROW(InvalidArgumentError) << "scene \"" << name
+                                     << "\": neither a built-in scene (" << names.str()
+                                     << " ) nor an existing scene JSON file";
+}
+
+nlohmann::json TimesJson(const StageTimes& t) {
+  return {{"phase_ms", t.phase_ms},
+          {"unwrap_ms", t.unwrap_ms},
+          {"repair_ms", t.repair_ms},
+          {"triangulate_ms", t.triangulate_ms},
+          {"total_ms", t.total_ms}};
+}
+
+// Depth statistics of the valid points.
+nlohmann::json DepthJson(const Reconstruction& r) {
+  double lo = INFINITY, hi = -INFINITY, sum = 0.0;
+  long n = 0;
+  for (int y = 0; y < r.xyz.rows; ++y) {
+    for (int x = 0; x < r.xyz.cols; ++x) {
+      if (!r.valid(y, x)) continue;
+      const double z = r.xyz(y, x)[2];
+      lo = std::min(lo, z), hi = std::max(hi, z), sum += z, ++n;
+    }
+  }
+  if (n == 0) return {{"points", 0}};
+  return {{"min_mm", lo}, {"max_mm", hi}, {"mean_mm", sum / n}};
+}
+
+void WritePreviews(const Reconstruction& r, const fs::path& folder) {
+  CreateFolder(folder);
+  WriteMapPng(folder / "wrapped_phase.png", r.wrapped, {}, -M_PI, M_PI);
+  WriteMapPng(folder / "unwrapped_phase.png", r.unwrapped, r.absolute.valid);
+  WriteMapPng(folder / "modulation.png", r.modulation);
+  std::vector<cv::Mat> channels;
+  cv::split(r.xyz, channels);
+  WriteMapPng(folder / "depth.png", channels[2], r.valid);
+}
+
+}  // namespace
+
+nlohmann::json RunPatternsJob(const PatternsJob& job) {
+  CheckAxisAndOutput(job.output, "patterns");
+  FRINGE_CHECK(job.width > 0 && job.height > 0) << "patterns: projector size must be positive";
+  FRINGE_CHECK(job.gamma > 0.0 && std::isfinite(job.gamma)) << "patterns: gamma must be > 0";
+  const std::vector<PatternSpec> patterns = MakePatternSet(job.set);
+  CreateFolder(job.output);
+  ScanManifest manifest;
+  manifest.calibration = "calibration.json";
+  for (size_t i = 0; i < patterns.size(); ++i) {
+    char name[64];
+    std::snprintf(name, sizeof(name), "pattern_%03zu.png", i);
+    const cv::Mat image = RenderPattern8(patterns[i], job.width, job.height, job.gamma);
+    FRINGE_CHECK_AS(IoError, cv::imwrite((job.output / name).string(), image))
+        << (job.output / name).string() << ": cannot write";
+    std::snprintf(name, sizeof(name), "capture_%03zu.png", i);
+    manifest.images.push_back({name, patterns[i]});
+  }
+  WriteScanManifest(manifest, job.output / "scan.json");
+  return {{"patterns", patterns.size()},
+          {"projector", {{"width", job.width}, {"height", job.height}}},
+          {"output", job.output.string()}};
+}
+
+nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress) {
+  CheckAxisAndOutput(job.output, "simulate");
+  Scene scene = LoadScene(job.scene);
+  if (job.noise_sigma_dn >= 0.0) scene.sensor.noise_sigma_dn = job.noise_sigma_dn;
+  if (job.bit_depth != 0) scene.sensor.bit_depth = job.bit_depth;
+  if (job.seed >= 0) scene.sensor.seed = static_cast<uint64_t>(job.seed);
+  if (job.camera_width > 0) RescaleDevice(&scene.calibration.camera, job.camera_width);
+  std::string why;
+  FRINGE_CHECK(scene.IsValid(&why)) << "scene \"" << job.scene << "\": " << why;
+  const std::vector<PatternSpec> patterns = MakePatternSet(job.set);
+  const Simulation simulation = Simulate(scene, patterns, {}, progress);
+  WriteSimulation(scene, patterns, simulation, job.output);
+  return {{"scene", job.scene},
+          {"images", patterns.size()},
+          {"camera", {{"width", scene.calibration.camera.width},
+                      {"height", scene.calibration.camera.height}}},
+          {"noise_sigma_dn", scene.sensor.noise_sigma_dn},
+          {"bit_depth", scene.sensor.bit_depth},
+          {"lit_visible_pixels", cv::countNonZero(simulation.truth.lit_visible)},
+          {"scan", (job.output / "scan.json").string()}};
+}
+
+nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallback& progress) {
+  const auto start = std::chrono::steady_clock::now();
+  const Scan scan = LoadScan(job.scan, job.calibration, progress);
+  std::vector<PatternSpec> patterns;
+  for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
+  const Reconstructor reconstructor(scan.calibration, patterns, job.options);
+  Reconstruction r;
+  reconstructor.Reconstruct(scan.images, &r, progress);
+
+  cv::Mat_<cv::Vec3f> normals;
+  if (!job.cloud.empty()) {
+    if (job.normals) normals = ComputeMapNormals(r.xyz);
+    const double full_scale = r.bit_depth == 16 ? 65535.0 : 255.0;
+    cv::Mat texture8;
+    r.texture.convertTo(texture8, CV_8U, 255.0 / full_scale);
+    const PointCloud cloud = PointCloudFromMap(r.xyz, r.valid, texture8, normals, r.modulation);
+    if (job.cloud.has_parent_path()) CreateFolder(job.cloud.parent_path());
+    WritePly(cloud, job.cloud, job.ply_format);
+  }
+  if (!job.xyz_map.empty()) {
+    if (job.xyz_map.has_parent_path()) CreateFolder(job.xyz_map.parent_path());
+    WriteXyzMap(r.xyz, job.xyz_map);
+  }
+  if (!job.previews.empty()) WritePreviews(r, job.previews);
+
+  const long pixels = static_cast<long>(r.valid.total());
+  nlohmann::json report = {
+      {"format", "fringe-report/1"},
+      {"scan", job.scan.string()},
+      {"images", scan.images.size()},
+      {"camera", {{"width", scan.calibration.camera.width},
+                  {"height", scan.calibration.camera.height}}},
+      {"bit_depth", r.bit_depth},
+      {"decoding", reconstructor.plan().Describe()},
+      {"points", r.points},
+      {"valid_fraction", pixels ? static_cast<double>(r.points) / pixels : 0.0},
+      {"fringe_order_repair",
+       {{"pixels_changed", r.repair.pixels_changed},
+        {"pixels_invalidated", r.repair.pixels_invalidated},
+        {"iterations", r.repair.iterations}}},
+      {"depth", DepthJson(r)},
+      {"times", TimesJson(r.times)},
+      {"wall_ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
+                                                            start)
+                      .count()},
+  };
+  if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
+  if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
+  if (!job.report.empty()) WriteJsonFile(report, job.report);
+  return report;
+}
+
+nlohmann::json RunEvaluateJob(const EvaluateJob& job, const ProgressCallback& progress) {
+  const GroundTruth truth = ReadGroundTruth(job.truth);
+  const fs::path scan_path = job.scan.empty() ? job.truth.parent_path() / "scan.json" : job.scan;
+  const Scan scan = LoadScan(scan_path, {}, progress);
+  std::vector<PatternSpec> patterns;
+  for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
+  const Reconstructor reconstructor(scan.calibration, patterns);
+
+  cv::Mat_<cv::Vec3f> xyz;
+  const std::string ext = job.cloud.extension().string();
+  if (ext == ".tif" || ext == ".tiff" || ext == ".TIF" || ext == ".TIFF") {
+    xyz = ReadXyzMap(job.cloud);
+  } else {
+    const PointCloud cloud = ReadPly(job.cloud);
+    xyz = OrganizeCloud(cloud.points, scan.calibration.camera);
+  }
+  FRINGE_CHECK(xyz.size() == truth.xyz.size())
+      << job.cloud.string() << ": map size " << xyz.cols << "x" << xyz.rows
+      << " differs from the ground truth's " << truth.xyz.cols << "x" << truth.xyz.rows;
+  const cv::Mat_<float> predicted =
+      PredictRangeSigma(reconstructor, truth.xyz, truth.modulation, truth.noise_sigma_dn);
+  EvaluationOptions options;
+  options.gross_outlier_mm = job.gross_outlier_mm;
+  const EvaluationReport evaluation = Evaluate(xyz, {}, truth, predicted, options);
+  nlohmann::json report = evaluation.ToJson();
+  report["format"] = "fringe-evaluation/1";
+  report["cloud"] = job.cloud.string();
+  report["truth"] = job.truth.string();
+  report["noise_sigma_dn"] = truth.noise_sigma_dn;
+  report["decoding"] = reconstructor.plan().Describe();
+  if (!job.error_png.empty()) {
+    const cv::Mat_<float> error = ErrorMap(xyz, {}, truth);
+    const double limit = std::isfinite(evaluation.predicted_rms_mm)
+                             ? 4.0 * evaluation.predicted_rms_mm
+                             : 4.0 * evaluation.rms_mm;
+    WriteMapPng(job.error_png, error, {}, -limit, limit);
+  }
+  if (!job.report.empty()) WriteJsonFile(report, job.report);
+  return report;
+}
+
+nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress) {
+  CheckAxisAndOutput(job.output, "demo");
+  SimulateJob simulate;
+  simulate.scene = "demo";
+  simulate.set = job.set;
+  simulate.noise_sigma_dn = job.noise_sigma_dn;
+  simulate.output = job.output / "scan";
+  const nlohmann::json simulated = RunSimulateJob(simulate, progress);
+
+  ReconstructJob reconstruct;
+  reconstruct.scan = job.output / "scan" / "scan.json";
+  reconstruct.cloud = job.output / "cloud.ply";
+  reconstruct.xyz_map = job.output / "xyz.tiff";
+  reconstruct.report = job.output / "reconstruction.json";
+  reconstruct.previews = job.output;
+  const nlohmann::json reconstructed = RunReconstructJob(reconstruct, progress);
+
+  EvaluateJob evaluate;
+  evaluate.cloud = reconstruct.xyz_map;
+  evaluate.truth = job.output / "scan" / "truth";
+  evaluate.error_png = job.output / "error.png";
+  const nlohmann::json evaluated = RunEvaluateJob(evaluate, progress);
+
+  nlohmann::json report = {{"format", "fringe-demo/1"},
+                           {"simulation", simulated},
+                           {"reconstruction", reconstructed},
+                           {"evaluation", evaluated}};
+  WriteJsonFile(report, job.output / "report.json");
+  return report;
+}
+
+std::string SummarizeReport(const nlohmann::json& report) {
+  std::ostringstream s;
+  auto line = [&](const nlohmann::json& r) {
+    if (r.contains("decoding")) s << "decoding     " << r["decoding"].get<std::string>() << "\n";
+    if (r.contains("points")) {
+      s << "points       " << r["points"].get<long>();
+      if (r.contains("times")) s << " in " << r["times"]["total_ms"].get<double>() << " ms";
+      s << "\n";
+    }
+    if (r.contains("rms_mm")) {
+      s << "accuracy     rms " << r["rms_mm"].get<double>() * 1000.0 << " um";
+      if (r.contains("rms_over_predicted") && r["rms_over_predicted"].is_number()) {
+        s << " = " << r["rms_over_predicted"].get<double>() << " x the noise-law bound";
+      }
+      s << "\n";
+      if (r.contains("completeness"))
+        s << "completeness " << 100.0 * r["completeness"].get<double>() << " %\n";
+      if (r.contains("gross_outliers"))
+        s << "outliers     " << r["gross_outliers"].get<long>() << " points > "
+          << r.value("gross_outlier_mm", 1.0) << " mm\n";
+    }
+  };
+  if (report.contains("reconstruction")) {
+    line(report["reconstruction"]);
+    line(report["evaluation"]);
+  } else {
+    line(report);
+  }
+  return s.str();
+}
+
+}  // namespace fringe

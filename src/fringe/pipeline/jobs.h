@@ -1,0 +1,76 @@
+// The jobs behind the `fringe` subcommands, as library calls a GUI or Python can host:
+// each takes an options struct, writes its files and returns a JSON summary.
+#pragma once
+
+#include "fringe/core/progress.h"
+#include "fringe/io/ply.h"
+#include "fringe/pattern/pattern_set.h"
+#include "fringe/pipeline/reconstruct.h"
+
+#include <nlohmann/json.hpp>
+
+#include <filesystem>
+#include <string>
+
+namespace fringe {
+
+/// `fringe patterns`: projector images plus a scan.json template naming the captures.
+struct PatternsJob {
+  PatternSetOptions set;
+  int width = 1280;    ///< projector pixels.
+  int height = 800;
+  double gamma = 1.0;  ///< pre-compensation of the projector's response (1 = none).
+  std::filesystem::path output;  ///< folder; created.
+};
+nlohmann::json RunPatternsJob(const PatternsJob& job);
+
+/// `fringe simulate`: a virtual scan of a built-in scene or a scene JSON.
+struct SimulateJob {
+  std::string scene = "demo";       ///< built-in name or path to a scene JSON.
+  PatternSetOptions set;
+  double noise_sigma_dn = -1.0;     ///< < 0: the scene's own.
+  int bit_depth = 0;                ///< 0: the scene's own; else 8 or 16.
+  long seed = -1;                   ///< < 0: the scene's own.
+  int camera_width = 0;             ///< > 0: rescale the scene's camera to this width.
+  std::filesystem::path output;
+};
+nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress = {});
+
+/// `fringe reconstruct`: scan.json in, cloud (and optional XYZ map, report) out.
+struct ReconstructJob {
+  std::filesystem::path scan;
+  std::filesystem::path calibration;  ///< empty: the manifest's.
+  std::filesystem::path cloud;        ///< PLY; empty: none.
+  PlyFormat ply_format = PlyFormat::kBinaryLittleEndian;
+  bool normals = true;                ///< write normals into the PLY.
+  std::filesystem::path xyz_map;      ///< 3-channel float32 TIFF; empty: none.
+  std::filesystem::path report;       ///< JSON; empty: none.
+  std::filesystem::path previews;     ///< folder for PNG previews; empty: none.
+  ReconstructOptions options;
+};
+/// Returns the report (also written to job.report when set).
+nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallback& progress = {});
+
+/// `fringe evaluate`: a reconstruction against the ground truth of a simulated scan.
+struct EvaluateJob {
+  std::filesystem::path cloud;   ///< PLY or XYZ-map TIFF.
+  std::filesystem::path truth;   ///< truth folder written by `fringe simulate`.
+  std::filesystem::path scan;    ///< scan.json for the noise prediction; empty: truth/../scan.json.
+  std::filesystem::path report;  ///< JSON; empty: none.
+  std::filesystem::path error_png;  ///< false-colour error map; empty: none.
+  double gross_outlier_mm = 1.0;
+};
+nlohmann::json RunEvaluateJob(const EvaluateJob& job, const ProgressCallback& progress = {});
+
+/// `fringe demo`: simulate the built-in scene, reconstruct, evaluate; everything in `output`.
+struct DemoJob {
+  std::filesystem::path output = "demo-out";
+  PatternSetOptions set;     ///< default 4-step x {1, 8, 64}.
+  double noise_sigma_dn = 1.0;
+};
+nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress = {});
+
+/// A few lines summarising a job's JSON for the terminal.
+std::string SummarizeReport(const nlohmann::json& report);
+
+}  // namespace fringe

@@ -1,0 +1,290 @@
+#include "fringe/pipeline/reconstruct.h"
+
+#include "fringe/core/error.h"
+#include "fringe/core/parallel.h"
+#include "fringe/io/scan.h"
+
+#include <chrono>
+#include <cmath>
+#include <numbers>
+#include <sstream>
+
+namespace fringe {
+namespace {
+
+using Clock = std::chrono::steady_clock;
+
+double MsSince(Clock::time_point start) {
+  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
+}
+
+int Extent(const Calibration& calibration, Axis axis) {
+  return axis == Axis::kX ? calibration.projector.width : calibration.projector.height;
+}
+
+// Gathers the frames of one group as a contiguous list of Mat headers (no pixel copies).
+std::vector<cv::Mat> Gather(std::span<const cv::Mat> images, const std::vector<int>& indices) {
+  std::vector<cv::Mat> frames;
+  frames.reserve(indices.size());
+  for (int i : indices) frames.push_back(images[i]);
+  return frames;
+}
+
+// Threshold for Gray-code bits without inverted images: the mean of the white and black
+// images when present, else the offset A of the finest sinusoid (the same level for a
+// linear projector).
+void GrayThreshold(std::span<const cv::Mat> images,
+                   const ScanPlan& plan,
+                   const WrappedPhase& finest,
+                   cv::Mat_<float>* threshold) {
+  if (plan.white_image >= 0 && plan.black_image >= 0) {
+    cv::Mat white, black;
+    images[plan.white_image].convertTo(white, CV_32F);
+    images[plan.black_image].convertTo(black, CV_32F);
+    cv::addWeighted(white, 0.5, black, 0.5, 0.0, *threshold);
+  } else {
+    *threshold = finest.offset;
+  }
+}
+
+// Φ·extent/(2π·periods): the projector coordinate an absolute phase stands for.
+void PhaseToProjector(const cv::Mat_<float>& phase, double extent, double periods,
+                      cv::Mat_<float>* coord) {
+  coord->create(phase.size());
+  const float scale = static_cast<float>(extent / (2.0 * std::numbers::pi * periods));
+  ParallelForRows(phase.rows, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const float* in = phase[y];
+      float* out = (*coord)[y];
+      for (int x = 0; x < phase.cols; ++x) out[x] = in[x] * scale;
+    }
+  });
+}
+
+// Wrong frame order (or wrong shifts in the manifest) shows as a fit residual of the order of
+// the modulation itself; noise alone leaves sigma·sqrt((N-3)/N)/B. Checked on a sparse grid of
+// well-modulated pixels (every 8th row and column), so it costs ~1/64 of a phase pass.
+// Groups of 3 images fit exactly and cannot be checked this way.
+void CheckFrameOrder(std::span<const cv::Mat> images,
+                     const SinusoidGroup& group,
+                     const WrappedPhase& phase,
+                     double min_modulation) {
+  const size_t n = group.images.size();
+  if (n < 4) return;
+  constexpr int kStride = 8;
+  constexpr double kMaxMedianResidual = 0.25;  // x B; noise gives < 0.05 at B > 20 sigma
+  std::vector<float> ratios;
+  std::vector<cv::Mat> frames = Gather(images, group.images);
+  for (int y = 0; y < phase.phase.rows; y += kStride) {
+    for (int x = 0; x < phase.phase.cols; x += kStride) {
+      const float b = phase.modulation(y, x);
+      if (!phase.valid(y, x) || !(b > 4.0 * min_modulation)) continue;
+      const float a = phase.offset(y, x), phi = phase.phase(y, x);
+      double sum = 0.0;
+      for (size_t k = 0; k < n; ++k) {
+        const double value = frames[k].depth() == CV_16U ? frames[k].at<uint16_t>(y, x)
+                                                          : frames[k].at<uint8_t>(y, x);
+        const double r = value - (a + b * std::cos(phi + group.shifts[k]));
+        sum += r * r;
+      }
+      ratios.push_back(static_cast<float>(std::sqrt(sum / n) / b));
+    }
+  }
+  if (ratios.size() < 16) return;
+  std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
+  const double median = ratios[ratios.size() / 2];
+  if (median > kMaxMedianResidual) {
+    std::ostringstream list;
+    for (size_t k = 0; k < n; ++k) list << (k ? ", " : "") << group.images[k];
+    FRINGE_THROW(InvalidArgumentError)
+        << "sinusoid " << ToString(group.axis) << " periods=" << group.periods << " (images "
+        << list.str() << "): the images do not fit their phase shifts (median residual "
+        << median << " of the modulation, expected < " << kMaxMedianResidual
+        << "): wrong frame order or wrong shifts in the manifest?";
+  }
+}
+
+}  // namespace
+
+bool ReconstructOptions::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& message) {
+    if (why) *why = message;
+    return false;
+  };
+  if (!(min_modulation_8bit >= 0.0) || !std::isfinite(min_modulation_8bit)) {
+    return fail("min_modulation_8bit must be finite and >= 0");
+  }
+  std::string inner;
+  if (!phase.IsValid(&inner)) return fail("phase: " + inner);
+  if (!hierarchical.IsValid(&inner)) return fail("hierarchical: " + inner);
+  if (!gray.IsValid(&inner)) return fail("gray: " + inner);
+  if (!consistency.IsValid(&inner)) return fail("consistency: " + inner);
+  if (!triangulation.IsValid(&inner)) return fail("triangulation: " + inner);
+  return true;
+}
+
+Reconstructor::Reconstructor(const Calibration& calibration,
+                             std::span<const PatternSpec> patterns,
+                             const ReconstructOptions& options)
+    : calibration_(calibration), patterns_(patterns.begin(), patterns.end()), options_(options) {
+  std::string why;
+  FRINGE_CHECK(options_.IsValid(&why)) << "reconstruction options: " << why;
+  FRINGE_CHECK(calibration_.IsValid(&why)) << "calibration: " << why;
+  plan_ = PlanScan(patterns_, options_.unwrap);
+  const ProjectorCoordinate coordinate = plan_.PrimaryAxis().axis == Axis::kX
+                                             ? ProjectorCoordinate::kColumn
+                                             : ProjectorCoordinate::kRow;
+  triangulator_ =
+      std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
+}
+
+int Reconstructor::primary_extent() const {
+  return Extent(calibration_, plan_.PrimaryAxis().axis);
+}
+
+void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
+                                Reconstruction* out,
+                                const ProgressCallback& progress) const {
+  const auto start = Clock::now();
+  FRINGE_CHECK_EQ(images.size(), patterns_.size())
+      << "reconstruction: number of images differs from the number of patterns";
+  const cv::Size size(calibration_.camera.width, calibration_.camera.height);
+  for (size_t i = 0; i < images.size(); ++i) {
+    FRINGE_CHECK(!images[i].empty()) << "image " << i << ": empty";
+    FRINGE_CHECK(images[i].size() == size)
+        << "image " << i << ": size " << images[i].cols << "x" << images[i].rows
+        << ", expected " << size.width << "x" << size.height << " (the calibrated camera)";
+    FRINGE_CHECK(images[i].type() == CV_8UC1 || images[i].type() == CV_16UC1)
+        << "image " << i << ": expected 8- or 16-bit single-channel pixels";
+    FRINGE_CHECK_EQ(images[i].depth(), images[0].depth())
+        << "image " << i << ": bit depth differs from image 0";
+  }
+  out->bit_depth = images[0].depth() == CV_16U ? 16 : 8;
+  Progress bar(progress, "reconstruct", 4);
+
+  // Phase of every sinusoid group any axis uses.
+  PhaseShiftOptions phase_options = options_.phase;
+  const double full_scale = out->bit_depth == 16 ? 65535.0 : 255.0;
+  phase_options.min_modulation =
+      static_cast<float>(options_.min_modulation_8bit * full_scale / 255.0);
+  out->groups.resize(plan_.sinusoids.size());
+  auto t = Clock::now();
+  for (const AxisPlan& axis : plan_.axes) {
+    for (int g : axis.sinusoid_groups) {
+      const SinusoidGroup& group = plan_.sinusoids[g];
+      const std::vector<cv::Mat> frames = Gather(images, group.images);
+      ComputeWrappedPhase(frames, group.shifts, phase_options, &out->groups[g]);
+      FRINGE_CHECK(cv::countNonZero(out->groups[g].valid) > 0)
+          << "sinusoid " << ToString(group.axis) << " periods=" << group.periods
+          << ": no pixel has fringe modulation above " << phase_options.min_modulation
+          << " grey levels (projector off, lens covered, or the images are not fringes?)";
+      CheckFrameOrder(images, group, out->groups[g], phase_options.min_modulation);
+    }
+  }
+  out->times.phase_ms = MsSince(t);
+  bar.Advance();
+
+  // Temporal unwrapping per axis, then the spatial consistency pass.
+  t = Clock::now();
+  double repair_ms = 0.0;
+  for (size_t a = 0; a < plan_.axes.size(); ++a) {
+    const AxisPlan& axis = plan_.axes[a];
+    if (a > 0 && !options_.use_both_axes) break;
+    UnwrappedPhase* result = a == 0 ? &out->absolute : &out->absolute_secondary;
+    if (axis.method == UnwrapMethod::kHierarchical) {
+      std::vector<WrappedLevel> levels;
+      for (int g : axis.sinusoid_groups) {
+        levels.push_back({out->groups[g].phase, out->groups[g].valid, plan_.sinusoids[g].periods});
+      }
+      UnwrapHierarchical(levels, options_.hierarchical, result);
+    } else {
+      const GrayGroup& gray = plan_.grays[axis.gray_group];
+      const WrappedPhase& finest = out->groups[axis.finest_group];
+      cv::Mat_<float> threshold;
+      if (gray.inverted_images.empty()) GrayThreshold(images, plan_, finest, &threshold);
+      const std::vector<cv::Mat> bits = Gather(images, gray.images);
+      const std::vector<cv::Mat> inverted = Gather(images, gray.inverted_images);
+      out->gray = DecodeGrayCode(bits, inverted, threshold, options_.gray);
+      const WrappedLevel level{finest.phase, finest.valid,
+                               plan_.sinusoids[axis.finest_group].periods};
+      *result = UnwrapWithGrayCode(level, out->gray, gray.bits, Extent(calibration_, axis.axis),
+                                   options_.gray);
+    }
+    if (options_.repair_fringe_orders) {
+      const auto r = Clock::now();
+      out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
+      repair_ms += MsSince(r);
+    }
+  }
+  out->times.repair_ms = repair_ms;
+  out->times.unwrap_ms = MsSince(t) - repair_ms;
+  bar.Advance();
+
+  // Geometry.
+  t = Clock::now();
+  const AxisPlan& primary = plan_.PrimaryAxis();
+  PhaseToProjector(out->absolute.phase, Extent(calibration_, primary.axis), out->absolute.periods,
+                   &out->projector_coord);
+  if (options_.use_both_axes && plan_.axes.size() > 1) {
+    cv::Mat_<float> secondary;
+    PhaseToProjector(out->absolute_secondary.phase, Extent(calibration_, plan_.axes[1].axis),
+                     out->absolute_secondary.periods, &secondary);
+    cv::Mat_<uint8_t> both;
+    cv::bitwise_and(out->absolute.valid, out->absolute_secondary.valid, both);
+    const bool x_first = primary.axis == Axis::kX;
+    TriangulateColumnRow(calibration_, x_first ? out->projector_coord : secondary,
+                         x_first ? secondary : out->projector_coord, both, &out->xyz,
+                         &out->valid);
+  } else {
+    triangulator_->Triangulate(out->projector_coord, out->absolute.valid, &out->xyz, &out->valid);
+  }
+  out->times.triangulate_ms = MsSince(t);
+  bar.Advance();
+
+  const WrappedPhase& finest = out->groups[primary.finest_group];
+  out->wrapped = finest.phase;
+  out->unwrapped = out->absolute.phase;
+  out->modulation = finest.modulation;
+  cv::add(finest.offset, finest.modulation, out->texture);
+  out->points = cv::countNonZero(out->valid);
+  out->times.total_ms = MsSince(start);
+  bar.Advance();
+}
+
+Reconstruction ReconstructScan(const Scan& scan,
+                               const ReconstructOptions& options,
+                               const ProgressCallback& progress) {
+  std::vector<PatternSpec> patterns;
+  patterns.reserve(scan.manifest.images.size());
+  for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
+  Reconstructor reconstructor(scan.calibration, patterns, options);
+  Reconstruction result;
+  reconstructor.Reconstruct(scan.images, &result, progress);
+  return result;
+}
+
+cv::Mat_<float> PredictRangeSigma(const Reconstructor& reconstructor,
+                                  const cv::Mat_<cv::Vec3f>& xyz,
+                                  const cv::Mat_<float>& modulation,
+                                  double sigma_intensity) {
+  FRINGE_CHECK(xyz.size() == modulation.size())
+      << "PredictRangeSigma: xyz and modulation sizes differ";
+  const ScanPlan& plan = reconstructor.plan();
+  const SinusoidGroup& finest = plan.sinusoids[plan.PrimaryAxis().finest_group];
+  const double steps = static_cast<double>(finest.images.size());
+  // σ_u = (extent/periods)·σ_φ/(2π), σ_φ = sqrt(2/N)·σ_I/B.
+  const double k = reconstructor.primary_extent() / finest.periods / (2.0 * std::numbers::pi) *
+                   std::sqrt(2.0 / steps) * sigma_intensity;
+  cv::Mat_<float> derivative = reconstructor.triangulator().RangeDerivative(xyz);
+  cv::Mat_<float> sigma(xyz.size(), std::numeric_limits<float>::quiet_NaN());
+  for (int y = 0; y < xyz.rows; ++y) {
+    for (int x = 0; x < xyz.cols; ++x) {
+      const float b = modulation(y, x);
+      const float d = derivative(y, x);
+      if (b > 0.0f && std::isfinite(d)) sigma(y, x) = static_cast<float>(std::abs(d) * k / b);
+    }
+  }
+  return sigma;
+}
+
+}  // namespace fringe

@@ -1,0 +1,117 @@
+// The end-to-end scanner: images + calibration in, metric point map out.
+//
+//   images ──phase──▶ wrapped phase, modulation, offset (per sinusoid group)
+//          ──unwrap──▶ absolute phase of the finest group (hierarchical or Gray code)
+//          ──repair──▶ isolated fringe-order errors fixed by spatial consistency
+//          ──geometry──▶ projector coordinate ──▶ xyz (camera frame, mm)
+#pragma once
+
+#include "fringe/core/progress.h"
+#include "fringe/geometry/camera.h"
+#include "fringe/geometry/triangulation.h"
+#include "fringe/phase/phase_shift.h"
+#include "fringe/pipeline/scan_plan.h"
+#include "fringe/unwrap/gray_code.h"
+#include "fringe/unwrap/order_consistency.h"
+#include "fringe/unwrap/temporal.h"
+
+#include <opencv2/core.hpp>
+
+#include <memory>
+#include <span>
+#include <string>
+#include <vector>
+
+namespace fringe {
+
+struct Scan;
+
+/// Options of the whole reconstruction; every stage's options are composed here.
+struct ReconstructOptions {
+  UnwrapMethod unwrap = UnwrapMethod::kAuto;  ///< temporal unwrapping; auto = from patterns.
+  /// Fringe modulation B below this marks a pixel invalid, in 8-bit grey levels; scaled by
+  /// (2^bits - 1)/255 for other bit depths. Overrides phase.min_modulation.
+  double min_modulation_8bit = 3.0;
+  PhaseShiftOptions phase;          ///< min_modulation is set from min_modulation_8bit.
+  HierarchicalOptions hierarchical;
+  GrayCodeOptions gray;
+  bool repair_fringe_orders = true;  ///< run the spatial consistency pass.
+  OrderConsistencyOptions consistency;
+  TriangulatorOptions triangulation;
+  /// With both axes decoded, triangulate from column and row by least squares (slower)
+  /// instead of from the column alone.
+  bool use_both_axes = false;
+
+  bool IsValid(std::string* why) const;
+};
+
+/// Wall time of each stage of one reconstruction, milliseconds.
+struct StageTimes {
+  double phase_ms = 0, unwrap_ms = 0, repair_ms = 0, triangulate_ms = 0, total_ms = 0;
+};
+
+/// Result of a reconstruction; also holds the buffers reused by the next frame.
+struct Reconstruction {
+  cv::Mat_<cv::Vec3f> xyz;         ///< H×W, mm, camera frame; NaN where invalid.
+  cv::Mat_<uint8_t> valid;         ///< H×W, 1 = a 3D point.
+  cv::Mat_<float> wrapped;         ///< H×W, wrapped phase of the finest group, rad.
+  cv::Mat_<float> unwrapped;       ///< H×W, absolute phase of the finest group, rad.
+  cv::Mat_<float> projector_coord; ///< H×W, projector column (or row), pixels.
+  cv::Mat_<float> modulation;      ///< H×W, B of the finest group, input units.
+  cv::Mat_<float> texture;         ///< H×W, A + B of the finest group (white-lit brightness).
+  std::vector<WrappedPhase> groups;  ///< per sinusoid group of the plan.
+  UnwrappedPhase absolute;           ///< of the primary axis.
+  UnwrappedPhase absolute_secondary; ///< of the second axis when decoded.
+  GrayCodeDecode gray;               ///< when the Gray-code method ran.
+  OrderConsistencySummary repair;
+  StageTimes times;
+  long points = 0;
+  int bit_depth = 8;
+};
+
+/// A scanner for one calibration and one pattern sequence: plans the decoding and
+/// precomputes the geometry once, then reconstructs frame after frame.
+class Reconstructor {
+ public:
+  /// Throws InvalidArgumentError for an invalid calibration or options, or patterns that
+  /// cannot be decoded (see PlanScan).
+  Reconstructor(const Calibration& calibration,
+                std::span<const PatternSpec> patterns,
+                const ReconstructOptions& options = {});
+
+  /// images: one per pattern, in pattern order, CV_8UC1 or CV_16UC1, camera size. Reuses
+  /// `out`'s buffers. Throws InvalidArgumentError on a count, size or depth mismatch, naming
+  /// the image.
+  void Reconstruct(std::span<const cv::Mat> images,
+                   Reconstruction* out,
+                   const ProgressCallback& progress = {}) const;
+
+  const ScanPlan& plan() const { return plan_; }
+  const Calibration& calibration() const { return calibration_; }
+  const Triangulator& triangulator() const { return *triangulator_; }
+  /// Projector extent (width for x, height for y) along the primary axis, pixels.
+  int primary_extent() const;
+
+ private:
+  Calibration calibration_;
+  std::vector<PatternSpec> patterns_;
+  ReconstructOptions options_;
+  ScanPlan plan_;
+  std::unique_ptr<Triangulator> triangulator_;
+};
+
+/// Loads nothing: reconstructs an already loaded scan (see io/scan.h LoadScan).
+Reconstruction ReconstructScan(const Scan& scan,
+                               const ReconstructOptions& options = {},
+                               const ProgressCallback& progress = {});
+
+/// Noise law of DESIGN.md §4 mapped to range: per pixel the predicted standard deviation of
+/// the along-ray error, σ_r = |dr/du|·σ_u with σ_u = (extent/periods)·sqrt(2/N)·σ_I/(2π·B).
+/// `modulation` is B in the images' units (the true B for simulated scans); pixels without a
+/// finite xyz or with B <= 0 get NaN.
+cv::Mat_<float> PredictRangeSigma(const Reconstructor& reconstructor,
+                                  const cv::Mat_<cv::Vec3f>& xyz,
+                                  const cv::Mat_<float>& modulation,
+                                  double sigma_intensity);
+
+}  // namespace fringe

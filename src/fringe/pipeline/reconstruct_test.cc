@@ -1,0 +1,224 @@
+// End-to-end laws on the virtual scanner, the real capture, and bad input.
+#include "fringe/pipeline/reconstruct.h"
+
+#include "fringe/core/error.h"
+#include "fringe/core/test_util.h"
+#include "fringe/eval/evaluate.h"
+#include "fringe/io/scan.h"
+#include "fringe/pattern/pattern_set.h"
+#include "fringe/sim/scene.h"
+#include "fringe/sim/simulator.h"
+
+#include <cmath>
+#include <numbers>
+
+namespace fringe {
+namespace {
+
+// A built-in scene with its camera scaled to `width` pixels (same field of view), so the
+// tests keep a few 10^5 pixels: enough for the statistics below, fast on 2 cores.
+Scene SmallScene(const std::string& name, int width, double sigma) {
+  Scene scene = MakeBuiltInScene(name);
+  PinholeModel& camera = scene.calibration.camera;
+  const double s = static_cast<double>(width) / camera.width;
+  camera.K(0, 0) *= s, camera.K(1, 1) *= s, camera.K(0, 1) *= s;
+  camera.K(0, 2) = (camera.K(0, 2) + 0.5) * s - 0.5;
+  camera.K(1, 2) = (camera.K(1, 2) + 0.5) * s - 0.5;
+  camera.width = width;
+  camera.height = static_cast<int>(std::lround(camera.height * s));
+  scene.sensor.noise_sigma_dn = sigma;
+  return scene;
+}
+
+struct LawCase {
+  std::string name;
+  std::string scene;
+  std::vector<double> periods;
+  int steps;
+  int gray_bits;
+  double sigma;
+};
+
+std::ostream& operator<<(std::ostream& os, const LawCase& c) { return os << c.name; }
+
+class NoiseLawTest : public ::testing::TestWithParam<LawCase> {};
+
+// DESIGN.md §4: RMS / predicted <= 1.05, gross outliers <= 1e-5, completeness >= 99 %.
+TEST_P(NoiseLawTest, ReconstructionMeetsThePhysicalLimit) {
+  const LawCase& c = GetParam();
+  const Scene scene = SmallScene(c.scene, 640, c.sigma);
+  PatternSetOptions set;
+  set.periods = c.periods;
+  set.steps = c.steps;
+  set.gray_bits = c.gray_bits;
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+
+  const Reconstructor reconstructor(scene.calibration, patterns);
+  Reconstruction r;
+  reconstructor.Reconstruct(sim.images, &r);
+  const cv::Mat_<float> predicted =
+      PredictRangeSigma(reconstructor, sim.truth.xyz, sim.truth.modulation,
+                        sim.truth.noise_sigma_dn);
+  const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth, predicted);
+  RecordProperty("rms_over_predicted", std::to_string(e.rms_over_predicted));
+  std::cout << c.name << ": " << e.BriefReport() << "\n";
+
+  // The RMS over ~2e5 pixels has a relative sampling spread of ~1/sqrt(2n) = 0.16 %, so
+  // the 5 % margin of DESIGN §4 is all model error (non-linearity at low modulation).
+  EXPECT_LE(e.rms_over_predicted, 1.05);
+  EXPECT_GE(e.rms_over_predicted, 0.9);  // a much lower ratio means the bound is mis-predicted
+  EXPECT_LE(e.gross_outlier_fraction, 1e-5);
+  EXPECT_GE(e.completeness, 0.99);
+  EXPECT_EQ(e.spurious_pixels, 0);
+  // Reconstructions never contain NaN/Inf points.
+  for (int y = 0; y < r.xyz.rows; ++y)
+    for (int x = 0; x < r.xyz.cols; ++x)
+      if (r.valid(y, x)) {
+        const cv::Vec3f p = r.xyz(y, x);
+        ASSERT_TRUE(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]));
+      }
+}
+
+INSTANTIATE_TEST_SUITE_P(
+    VirtualScanner,
+    NoiseLawTest,
+    ::testing::Values(LawCase{"demo_4step_1_8_64_sigma1", "demo", {1, 8, 64}, 4, 0, 1.0},
+                      LawCase{"demo_4step_1_8_64_sigma2", "demo", {1, 8, 64}, 4, 0, 2.0},
+                      LawCase{"demo_12step_32_gray_sigma1", "demo", {32}, 12, -1, 1.0},
+                      LawCase{"demo_3step_16_1_sigma05", "demo", {16, 1}, 3, 0, 0.5},
+                      LawCase{"sphere_3step_16_1_sigma2", "sphere", {16, 1}, 3, 0, 2.0},
+                      LawCase{"ballbar_12step_32_gray_sigma2", "ball-bar", {32}, 12, -1, 2.0}),
+    [](const auto& info) { return info.param.name; });
+
+TEST(ReconstructTest, SixteenBitScanIsNotReducedToEightBits) {
+  Scene scene = SmallScene("plane", 320, 0.0);
+  scene.sensor.bit_depth = 16;
+  scene.illumination.projector_dn *= 257.0;
+  scene.illumination.ambient_dn *= 257.0;
+  PatternSetOptions set;
+  set.periods = {1, 16};
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+  ASSERT_EQ(sim.images[0].depth(), CV_16U);
+  const Reconstructor reconstructor(scene.calibration, patterns);
+  Reconstruction r;
+  reconstructor.Reconstruct(sim.images, &r);
+  EXPECT_EQ(r.bit_depth, 16);
+  const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth);
+  // Noise-free 16-bit quantization (1/65535 of full scale) leaves ~1e-4 mm errors; 8-bit
+  // would leave ~0.02 mm at this geometry.
+  EXPECT_LT(e.rms_mm, 2e-3);
+  EXPECT_GE(e.completeness, 0.99);
+}
+
+TEST(ReconstructTest, SaturatedAndUnlitPixelsAreMaskedNotWrong) {
+  Scene scene = SmallScene("demo", 320, 1.0);
+  scene.illumination.projector_dn = 600.0;  // far beyond 255: most lit pixels clip
+  PatternSetOptions set;
+  set.periods = {1, 8, 64};
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+  const Reconstructor reconstructor(scene.calibration, patterns);
+  Reconstruction r;
+  reconstructor.Reconstruct(sim.images, &r);
+  const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth);
+  // Whatever survives the saturation-aware fit is right: no gross outliers, no spurious
+  // points in shadows.
+  EXPECT_EQ(e.gross_outliers, 0);
+  EXPECT_EQ(e.spurious_pixels, 0);
+  EXPECT_GT(e.reconstructed_pixels, 0);
+}
+
+TEST(ReconstructTest, BadImagesNameTheImage) {
+  const Scene scene = SmallScene("plane", 160, 1.0);
+  PatternSetOptions set;
+  set.periods = {1, 8};
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  Simulation sim = Simulate(scene, patterns);
+  const Reconstructor reconstructor(scene.calibration, patterns);
+  Reconstruction r;
+  std::vector<cv::Mat> fewer(sim.images.begin(), sim.images.end() - 1);
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(fewer, &r), InvalidArgumentError,
+                   "number of images differs from the number of patterns");
+  std::vector<cv::Mat> resized = sim.images;
+  cv::Mat small(10, 10, CV_8UC1, cv::Scalar(0));
+  resized[5] = small;
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(resized, &r), InvalidArgumentError,
+                   "image 5: size 10x10, expected 160x");
+  std::vector<cv::Mat> deeper = sim.images;
+  deeper[2].convertTo(deeper[2], CV_16U);
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(deeper, &r), InvalidArgumentError,
+                   "image 2: bit depth differs from image 0");
+}
+
+TEST(ReconstructTest, WrongFrameOrderIsReportedNotReconstructed) {
+  const Scene scene = SmallScene("demo", 320, 1.0);
+  PatternSetOptions set;
+  set.periods = {1, 8, 64};
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  Simulation sim = Simulate(scene, patterns);
+  std::swap(sim.images[9], sim.images[10]);  // two frames of the 64-period group
+  const Reconstructor reconstructor(scene.calibration, patterns);
+  Reconstruction r;
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(sim.images, &r), InvalidArgumentError,
+                   "do not fit their phase shifts");
+}
+
+TEST(ReconstructTest, BlankImagesAreReported) {
+  const Scene scene = SmallScene("plane", 160, 1.0);
+  PatternSetOptions set;
+  set.periods = {1, 8};
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  std::vector<cv::Mat> blank(patterns.size(), cv::Mat(scene.calibration.camera.height,
+                                                      scene.calibration.camera.width, CV_8UC1,
+                                                      cv::Scalar(20)));
+  const Reconstructor reconstructor(scene.calibration, patterns);
+  Reconstruction r;
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(blank, &r), InvalidArgumentError,
+                   "no pixel has fringe modulation above");
+}
+
+// The real capture: 12-step x 32 periods + complementary Gray code, no white/black images.
+TEST(RealCaptureTest, SlmasterMonoReconstructsDenseAndConsistent) {
+  const auto manifest = testing::SharedDataDir() / "slmaster-mono" / "scan.json";
+  ASSERT_TRUE(std::filesystem::exists(manifest)) << manifest << " is missing";
+  const Scan scan = LoadScan(manifest);
+  const Reconstruction r = ReconstructScan(scan);
+  EXPECT_GT(r.points, 150000);  // the relief covers ~2e5 pixels
+  long depth_ok = 0, rough = 0, neighbours = 0;
+  for (int y = 0; y < r.xyz.rows; ++y) {
+    for (int x = 0; x < r.xyz.cols; ++x) {
+      if (!r.valid(y, x)) continue;
+      const cv::Vec3f p = r.xyz(y, x);
+      ASSERT_TRUE(std::isfinite(p[0]) && std::isfinite(p[1]) && std::isfinite(p[2]));
+      if (p[2] > 650 && p[2] < 800) ++depth_ok;
+      if (x + 1 < r.xyz.cols && r.valid(y, x + 1)) {
+        ++neighbours;
+        if (std::abs(r.xyz(y, x + 1)[2] - p[2]) > 1.0f) ++rough;  // 1 mm between pixels
+      }
+    }
+  }
+  EXPECT_GT(static_cast<double>(depth_ok) / r.points, 0.995);
+  // A plaster relief at 0.4 mm/pixel is smooth: depth jumps > 1 mm between horizontal
+  // neighbours are fringe-order errors or edges and must be rare.
+  EXPECT_LT(static_cast<double>(rough) / neighbours, 2e-3);
+  // Gray-code / phase order consistency: the unwrapped phase lies within a quarter period of
+  // its Gray stripe's centre for nearly every pixel.
+  long consistent = 0, total = 0;
+  const double periods = 32.0, stripes = 64.0, width = scan.calibration.projector.width;
+  for (int y = 0; y < r.xyz.rows; ++y) {
+    for (int x = 0; x < r.xyz.cols; ++x) {
+      if (!r.valid(y, x) || !r.gray.valid(y, x)) continue;
+      const double uc = (r.gray.stripe(y, x) + 0.5) * width / stripes - 0.5;
+      const double phic = 2.0 * std::numbers::pi * periods * uc / width;
+      ++total;
+      if (std::abs(r.unwrapped(y, x) - phic) < std::numbers::pi / 2) ++consistent;
+    }
+  }
+  ASSERT_GT(total, 0);
+  EXPECT_GT(static_cast<double>(consistent) / total, 0.99);
+}
+
+}  // namespace
+}  // namespace fringe

@@ -1,0 +1,6 @@
+fringe_add_module(NAME sim
+  SOURCES scene.cc simulator.cc
+  PUBLIC_DEPS fringe::core fringe::pattern fringe::geometry fringe::io Eigen3::Eigen opencv_core
+  PRIVATE_DEPS opencv_imgcodecs nlohmann_json::nlohmann_json)
+fringe_add_test(sim scene_test)
+fringe_add_test(sim simulator_test)
