@@ -22,15 +22,18 @@ std::string SizeText(const cv::Size& size) {
 }
 
 // Checks the shapes and types shared by Evaluate and ErrorMap; messages name both sizes.
-void CheckInputs(const char* function, const cv::Mat& xyz, const cv::Mat& valid,
-                 const GroundTruth& truth, const cv::Mat& predicted_sigma_mm) {
+void CheckInputs(const char* function,
+                 const cv::Mat& xyz,
+                 const cv::Mat& valid,
+                 const GroundTruth& truth,
+                 const cv::Mat& predicted_sigma_mm) {
   FRINGE_CHECK(!xyz.empty()) << function << ": the reconstruction xyz map is empty";
   FRINGE_CHECK(xyz.type() == CV_32FC3)
       << function << ": xyz must be CV_32FC3 (mm), got " << cv::typeToString(xyz.type());
   const cv::Size size = xyz.size();
   FRINGE_CHECK(truth.xyz.size() == size)
-      << function << ": reconstruction xyz is " << SizeText(size) << " (width x height) but truth.xyz is "
-      << SizeText(truth.xyz.size());
+      << function << ": reconstruction xyz is " << SizeText(size)
+      << " (width x height) but truth.xyz is " << SizeText(truth.xyz.size());
   FRINGE_CHECK(truth.lit_visible.size() == size)
       << function << ": reconstruction xyz is " << SizeText(size)
       << " (width x height) but truth.lit_visible is " << SizeText(truth.lit_visible.size());
@@ -81,8 +84,10 @@ struct RowView {
 };
 
 RowView Row(const cv::Mat& xyz, const cv::Mat& valid, const GroundTruth& truth, int y) {
-  return RowView{xyz.ptr<cv::Vec3f>(y), valid.empty() ? nullptr : valid.ptr<uint8_t>(y),
-                 truth.xyz.ptr<cv::Vec3f>(y), truth.lit_visible.ptr<uint8_t>(y)};
+  return RowView{xyz.ptr<cv::Vec3f>(y),
+                 valid.empty() ? nullptr : valid.ptr<uint8_t>(y),
+                 truth.xyz.ptr<cv::Vec3f>(y),
+                 truth.lit_visible.ptr<uint8_t>(y)};
 }
 
 // Pixel counts and error sums of one image row.
@@ -114,10 +119,11 @@ struct Accumulator {
   }
 };
 
-// Indices of the points kept after dropping floor(fraction·N) with the largest |residual|; all
+// The points kept after dropping floor(fraction·N) with the largest |residual|; all
 // of them when that would leave fewer than `min_kept`.
 std::vector<Eigen::Vector3d> DropLargest(const std::vector<Eigen::Vector3d>& points,
-                                         const std::vector<double>& residuals, double fraction,
+                                         const std::vector<double>& residuals,
+                                         double fraction,
                                          size_t min_kept) {
   const size_t n = points.size();
   const size_t drop = static_cast<size_t>(std::floor(fraction * static_cast<double>(n)));
@@ -125,8 +131,11 @@ std::vector<Eigen::Vector3d> DropLargest(const std::vector<Eigen::Vector3d>& poi
   const size_t keep = n - drop;
   std::vector<size_t> order(n);
   std::iota(order.begin(), order.end(), size_t{0});
-  std::nth_element(order.begin(), order.begin() + static_cast<std::ptrdiff_t>(keep), order.end(),
-                   [&](size_t a, size_t b) { return std::abs(residuals[a]) < std::abs(residuals[b]); });
+  std::nth_element(
+      order.begin(),
+      order.begin() + static_cast<std::ptrdiff_t>(keep),
+      order.end(),
+      [&](size_t a, size_t b) { return std::abs(residuals[a]) < std::abs(residuals[b]); });
   std::vector<Eigen::Vector3d> kept(keep);
   for (size_t i = 0; i < keep; ++i) kept[i] = points[order[i]];
   return kept;
@@ -137,8 +146,10 @@ double Range(const std::vector<double>& values) {
   return *hi - *lo;
 }
 
-void SphereFigures(const TruthObject& object, const std::vector<Eigen::Vector3d>& points,
-                   const EvaluationOptions& options, ObjectFigures* figures) {
+void SphereFigures(const TruthObject& object,
+                   const std::vector<Eigen::Vector3d>& points,
+                   const EvaluationOptions& options,
+                   ObjectFigures* figures) {
   figures->nominal_radius_mm = object.radius;
   if (points.size() < 4) return;
   try {
@@ -167,8 +178,10 @@ void SphereFigures(const TruthObject& object, const std::vector<Eigen::Vector3d>
   }
 }
 
-void PlaneFigures(const TruthObject& object, const std::vector<Eigen::Vector3d>& points,
-                  const EvaluationOptions& options, ObjectFigures* figures) {
+void PlaneFigures(const TruthObject& object,
+                  const std::vector<Eigen::Vector3d>& points,
+                  const EvaluationOptions& options,
+                  ObjectFigures* figures) {
   if (points.size() < 3) return;
   try {
     const PlaneFit first = FitPlane(points);
@@ -228,8 +241,11 @@ bool EvaluationOptions::IsValid(std::string* why) const {
   return true;
 }
 
-EvaluationReport Evaluate(const cv::Mat& xyz, const cv::Mat& valid, const GroundTruth& truth,
-                          const cv::Mat& predicted_sigma_mm, const EvaluationOptions& options) {
+EvaluationReport Evaluate(const cv::Mat& xyz,
+                          const cv::Mat& valid,
+                          const GroundTruth& truth,
+                          const cv::Mat& predicted_sigma_mm,
+                          const EvaluationOptions& options) {
   std::string why;
   FRINGE_CHECK(options.IsValid(&why)) << "Evaluate: EvaluationOptions: " << why;
   CheckInputs("Evaluate", xyz, valid, truth, predicted_sigma_mm);
@@ -277,8 +293,7 @@ EvaluationReport Evaluate(const cv::Mat& xyz, const cv::Mat& valid, const Ground
   report.reconstructed_pixels = total.reconstructed;
   report.spurious_pixels = total.spurious;
   if (total.lit > 0) {
-    report.completeness =
-        static_cast<double>(total.reconstructed) / static_cast<double>(total.lit);
+    report.completeness = static_cast<double>(total.reconstructed) / static_cast<double>(total.lit);
   }
   if (total.reconstructed > 0) {
     const double n = static_cast<double>(total.reconstructed);
@@ -376,8 +391,8 @@ cv::Mat_<cv::Vec3f> OrganizeCloud(std::span<const cv::Vec3f> points, const Pinho
   FRINGE_CHECK(camera.IsValid(&why)) << "OrganizeCloud: camera: " << why;
   const float nan = std::numeric_limits<float>::quiet_NaN();
   cv::Mat_<cv::Vec3f> organized(camera.height, camera.width, cv::Vec3f(nan, nan, nan));
-  cv::Mat_<double> best_range2(camera.height, camera.width,
-                               std::numeric_limits<double>::infinity());
+  cv::Mat_<double> best_range2(
+      camera.height, camera.width, std::numeric_limits<double>::infinity());
   for (const cv::Vec3f& p : points) {
     if (!IsFinite(p) || !(p[2] > 0.0f)) continue;
     const Eigen::Vector3d point(p[0], p[1], p[2]);
@@ -398,7 +413,7 @@ cv::Mat_<cv::Vec3f> OrganizeCloud(std::span<const cv::Vec3f> points, const Pinho
 
 nlohmann::json EvaluationReport::ToJson() const {
   nlohmann::json j;
-  j["format"] = "fringe-eval/1";
+  j["format"] = "fringe-evaluation/1";
   j["lit_visible_pixels"] = lit_visible_pixels;
   j["reconstructed_pixels"] = reconstructed_pixels;
   j["spurious_pixels"] = spurious_pixels;
@@ -455,8 +470,9 @@ std::string EvaluationReport::BriefReport() const {
     << lit_visible_pixels << " lit visible pixels), " << spurious_pixels << " spurious pixels\n";
   s << "along-ray error: rms_mm " << Text(rms_mm) << ", bias_mm " << Text(bias_mm)
     << ", mean_abs_mm " << Text(mean_abs_mm) << ", max_abs_mm " << Text(max_abs_mm) << "\n";
-  s << "gross outliers (> " << Text(gross_outlier_threshold_mm) << " mm, spurious included): "
-    << gross_outliers << " (fraction " << Text(gross_outlier_fraction) << ")\n";
+  s << "gross outliers (> " << Text(gross_outlier_threshold_mm)
+    << " mm, spurious included): " << gross_outliers << " (fraction "
+    << Text(gross_outlier_fraction) << ")\n";
   if (predicted_pixels > 0) {
     s << "predicted_rms_mm " << Text(predicted_rms_mm) << ", rms_over_predicted "
       << Text(rms_over_predicted) << "\n";

@@ -39,9 +39,9 @@ struct EvaluationOptions {
 struct ObjectFigures {
   static constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-  std::string name;  ///< TruthObject::name.
-  std::string kind;  ///< "sphere", "plane", "box" (or whatever the truth says).
-  int points = 0;    ///< valid reconstruction pixels whose truth object_id is this object.
+  std::string name;      ///< TruthObject::name.
+  std::string kind;      ///< "sphere", "plane", "box" (or whatever the truth says).
+  int points = 0;        ///< valid reconstruction pixels whose truth object_id is this object.
   double rms_mm = kNaN;  ///< RMS along-ray error over those of them valid in the truth too.
 
   // Sphere (fit after dropping form_drop_fraction of the points with the largest |residual|).
@@ -95,7 +95,7 @@ struct EvaluationReport {
   std::vector<std::pair<std::string, double>> sphere_spacing_errors;
 
   /// Every figure under a key carrying its unit ("rms_mm", "completeness", ...); NaN -> null.
-  /// Format tag "fringe-eval/1".
+  /// Format tag "fringe-evaluation/1".
   nlohmann::json ToJson() const;
   /// A few human-readable lines for the terminal.
   std::string BriefReport() const;
@@ -113,7 +113,9 @@ struct EvaluationReport {
 /// object_id is i+1. An object with too few or degenerate points gets NaN figures.
 /// Throws InvalidArgumentError on a wrong type, a size mismatch (naming both sizes) or invalid
 /// options.
-EvaluationReport Evaluate(const cv::Mat& xyz, const cv::Mat& valid, const GroundTruth& truth,
+EvaluationReport Evaluate(const cv::Mat& xyz,
+                          const cv::Mat& valid,
+                          const GroundTruth& truth,
                           const cv::Mat& predicted_sigma_mm = {},
                           const EvaluationOptions& options = {});
 

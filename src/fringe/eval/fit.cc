@@ -11,10 +11,13 @@ namespace fringe {
 namespace {
 
 // Points whose covariance has an eigenvalue below this fraction of the largest one are taken as
-// flat in that direction: a relative extent sqrt(1e-18) = 1e-9, far below any measurement.
-constexpr double kDegenerateEigenRatio = 1e-18;
-// Gauss–Newton stops when the step is below this, in units of the points' RMS spread.
-constexpr double kStepTolerance = 1e-13;
+// flat in that direction: a relative extent sqrt(1e-12) = 1e-6, far below any measurement yet
+// well above the eigen solver's rounding (~1e-16 of the largest eigenvalue).
+constexpr double kDegenerateEigenRatio = 1e-12;
+// Gauss–Newton stops when the step is below this, in units of the points' RMS spread (times
+// 1 + radius). Above the rounding floor of the normal equations on narrow caps (~1e-12 there);
+// convergence is quadratic for exact points, so the last accepted step leaves far less.
+constexpr double kStepTolerance = 1e-10;
 constexpr int kMaxIterations = 100;
 constexpr int kMaxStepHalvings = 40;
 
@@ -26,7 +29,8 @@ void CheckFinite(std::span<const Eigen::Vector3d> points, const char* function) 
 }
 
 // Centroid and covariance (normalised by the point count) of the points.
-void Moments(std::span<const Eigen::Vector3d> points, Eigen::Vector3d* mean,
+void Moments(std::span<const Eigen::Vector3d> points,
+             Eigen::Vector3d* mean,
              Eigen::Matrix3d* covariance) {
   Eigen::Vector3d sum = Eigen::Vector3d::Zero();
   for (const Eigen::Vector3d& p : points) sum += p;

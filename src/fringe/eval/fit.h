@@ -12,9 +12,9 @@ namespace fringe {
 struct SphereFit {
   Eigen::Vector3d center = Eigen::Vector3d::Zero();  ///< mm, frame of the input points.
   double radius = 0.0;                               ///< mm.
-  double rms_mm = 0.0;      ///< RMS of the radial residuals |p - center| - radius.
-  int points = 0;           ///< number of input points.
-  bool converged = false;   ///< Gauss–Newton met its step tolerance within its iteration cap.
+  double rms_mm = 0.0;     ///< RMS of the radial residuals |p - center| - radius.
+  int points = 0;          ///< number of input points.
+  bool converged = false;  ///< Gauss–Newton met its step tolerance within its iteration cap.
 };
 
 /// Sphere through `points` (#P, mm): the algebraic fit |p|² = 2 c·p + (r² - |c|²) (linear least
@@ -26,9 +26,9 @@ SphereFit FitSphere(std::span<const Eigen::Vector3d> points);
 
 /// A plane fitted by total least squares (orthogonal distances).
 struct PlaneFit {
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< centroid of the points, mm.
-  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ(); ///< unit; oriented towards the origin
-                                                     ///< (the camera centre): normal·point <= 0.
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();    ///< centroid of the points, mm.
+  Eigen::Vector3d normal = Eigen::Vector3d::UnitZ();  ///< unit; oriented towards the origin
+                                                      ///< (the camera centre): normal·point <= 0.
   double rms_mm = 0.0;  ///< RMS of the signed distances normal·(p - point).
   int points = 0;       ///< number of input points.
 };

@@ -32,8 +32,10 @@ void Basis(const Eigen::Vector3d& a, Eigen::Vector3d* u, Eigen::Vector3d* v) {
 }
 
 // Unit directions uniform in solid angle within `half_angle_rad` of `axis`.
-std::vector<Eigen::Vector3d> CapDirections(const Eigen::Vector3d& axis, double half_angle_rad,
-                                           int count, std::mt19937_64& rng) {
+std::vector<Eigen::Vector3d> CapDirections(const Eigen::Vector3d& axis,
+                                           double half_angle_rad,
+                                           int count,
+                                           std::mt19937_64& rng) {
   Eigen::Vector3d u, v;
   const Eigen::Vector3d a = axis.normalized();
   Basis(a, &u, &v);
@@ -50,7 +52,8 @@ std::vector<Eigen::Vector3d> CapDirections(const Eigen::Vector3d& axis, double h
 }
 
 std::vector<Eigen::Vector3d> SpherePoints(const std::vector<Eigen::Vector3d>& directions,
-                                          double sigma_mm, std::mt19937_64& rng) {
+                                          double sigma_mm,
+                                          std::mt19937_64& rng) {
   std::normal_distribution<double> noise(0.0, sigma_mm);
   std::vector<Eigen::Vector3d> points;
   for (const Eigen::Vector3d& d : directions) {
@@ -97,7 +100,8 @@ TEST(FitSphereTest, ExactSixtyDegreeCapConverges) {
 
 TEST(FitSphereTest, MinimalFourPoints) {
   const std::vector<Eigen::Vector3d> points = {
-      kCenter + kRadius * Eigen::Vector3d::UnitX(), kCenter + kRadius * Eigen::Vector3d::UnitY(),
+      kCenter + kRadius * Eigen::Vector3d::UnitX(),
+      kCenter + kRadius * Eigen::Vector3d::UnitY(),
       kCenter - kRadius * Eigen::Vector3d::UnitZ(),
       kCenter + kRadius * Eigen::Vector3d(1, 1, 1).normalized()};
   const SphereFit fit = FitSphere(points);
@@ -109,7 +113,8 @@ TEST(FitSphereTest, MinimalFourPoints) {
 // Radial Gaussian noise σ on N points: the estimate is unbiased to first order with standard
 // errors sqrt(diag(σ² (JᵀJ)⁻¹)); for a full sphere the radius SE is σ/sqrt(N) (Σu_i ≈ 0
 // decouples it from the centre), a cap couples them and inflates it.
-void CheckNoisyFit(const std::vector<Eigen::Vector3d>& directions, double sigma_mm,
+void CheckNoisyFit(const std::vector<Eigen::Vector3d>& directions,
+                   double sigma_mm,
                    std::mt19937_64& rng) {
   const SphereFit fit = FitSphere(SpherePoints(directions, sigma_mm, rng));
   const Eigen::Vector4d se = SphereStandardErrors(directions, sigma_mm);
@@ -123,14 +128,19 @@ void CheckNoisyFit(const std::vector<Eigen::Vector3d>& directions, double sigma_
   const double expected_rms = sigma_mm * std::sqrt((n - 4.0) / n);
   EXPECT_NEAR(fit.rms_mm, expected_rms, kStandardErrors * expected_rms / std::sqrt(2.0 * n));
   std::printf("N %d: radius error %.3g mm (SE %.3g), centre error %.3g mm, rms %.4g mm\n",
-              fit.points, fit.radius - kRadius, se(3), (fit.center - kCenter).norm(), fit.rms_mm);
+              fit.points,
+              fit.radius - kRadius,
+              se(3),
+              (fit.center - kCenter).norm(),
+              fit.rms_mm);
 }
 
 TEST(FitSphereTest, NoisyFullSphereWithinStandardErrors) {
   auto rng = testing::TestRng();
   const auto directions = CapDirections(Eigen::Vector3d::UnitZ(), std::numbers::pi, 2000, rng);
   const double sigma_mm = 0.01;
-  EXPECT_NEAR(SphereStandardErrors(directions, sigma_mm)(3), sigma_mm / std::sqrt(2000.0),
+  EXPECT_NEAR(SphereStandardErrors(directions, sigma_mm)(3),
+              sigma_mm / std::sqrt(2000.0),
               0.05 * sigma_mm / std::sqrt(2000.0))
       << "full-sphere radius SE should be σ/sqrt(N)";
   CheckNoisyFit(directions, sigma_mm, rng);
@@ -143,8 +153,8 @@ TEST(FitSphereTest, NoisySixtyDegreeCapWithinStandardErrors) {
 }
 
 TEST(FitSphereTest, RejectsFewerThanFourPoints) {
-  const std::vector<Eigen::Vector3d> points = {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0),
-                                               Eigen::Vector3d(0, 0, 1)};
+  const std::vector<Eigen::Vector3d> points = {
+      Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(0, 0, 1)};
   EXPECT_THROW_MSG(FitSphere(points), InvalidArgumentError, "at least 4 points");
   EXPECT_THROW_MSG(FitSphere({}), InvalidArgumentError, "(0 vs 4)");
 }
@@ -159,8 +169,10 @@ TEST(FitSphereTest, RejectsCoplanarPoints) {
 }
 
 TEST(FitSphereTest, RejectsNonFinitePoints) {
-  std::vector<Eigen::Vector3d> points = {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0),
-                                         Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(-1, 0, 0)};
+  std::vector<Eigen::Vector3d> points = {Eigen::Vector3d(1, 0, 0),
+                                         Eigen::Vector3d(0, 1, 0),
+                                         Eigen::Vector3d(0, 0, 1),
+                                         Eigen::Vector3d(-1, 0, 0)};
   points[2].y() = std::numeric_limits<double>::quiet_NaN();
   EXPECT_THROW_MSG(FitSphere(points), InvalidArgumentError, "FitSphere: point 2");
 }
@@ -170,8 +182,12 @@ const Eigen::Vector3d kPlaneNormal = Eigen::Vector3d(0.2, -0.1, -1.0).normalized
 
 // Points on the plane, uniform in a 2a × 2b rectangle spanned by the in-plane axes u, v, with
 // Gaussian noise σ along the normal.
-std::vector<Eigen::Vector3d> PlanePoints(int count, double a_mm, double b_mm, double sigma_mm,
-                                         std::mt19937_64& rng, Eigen::Vector3d* u,
+std::vector<Eigen::Vector3d> PlanePoints(int count,
+                                         double a_mm,
+                                         double b_mm,
+                                         double sigma_mm,
+                                         std::mt19937_64& rng,
+                                         Eigen::Vector3d* u,
                                          Eigen::Vector3d* v) {
   Basis(kPlaneNormal, u, v);
   std::uniform_real_distribution<double> su(-a_mm, a_mm), sv(-b_mm, b_mm);
@@ -209,8 +225,8 @@ TEST(FitPlaneTest, NoisyPlaneWithinStandardErrors) {
   const double lambda_u = a * a / 3.0, lambda_v = b * b / 3.0;  // uniform on [-a, a]
   EXPECT_NEAR(fit.normal.dot(u), 0.0, kStandardErrors * sigma_mm / std::sqrt(n * lambda_u));
   EXPECT_NEAR(fit.normal.dot(v), 0.0, kStandardErrors * sigma_mm / std::sqrt(n * lambda_v));
-  EXPECT_NEAR(kPlaneNormal.dot(fit.point - kPlanePoint), 0.0,
-              kStandardErrors * sigma_mm / std::sqrt(n));
+  EXPECT_NEAR(
+      kPlaneNormal.dot(fit.point - kPlanePoint), 0.0, kStandardErrors * sigma_mm / std::sqrt(n));
   const double expected_rms = sigma_mm * std::sqrt((n - 3.0) / n);
   EXPECT_NEAR(fit.rms_mm, expected_rms, kStandardErrors * expected_rms / std::sqrt(2.0 * n));
 }
@@ -229,8 +245,8 @@ TEST(FitPlaneTest, RejectsCollinearAndCoincidentPoints) {
 }
 
 TEST(FitPlaneTest, RejectsNonFinitePoints) {
-  std::vector<Eigen::Vector3d> points = {Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0),
-                                         Eigen::Vector3d(0, 0, 1)};
+  std::vector<Eigen::Vector3d> points = {
+      Eigen::Vector3d(1, 0, 0), Eigen::Vector3d(0, 1, 0), Eigen::Vector3d(0, 0, 1)};
   points[1].z() = std::numeric_limits<double>::infinity();
   EXPECT_THROW_MSG(FitPlane(points), InvalidArgumentError, "FitPlane: point 1");
 }

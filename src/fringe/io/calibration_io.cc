@@ -21,8 +21,6 @@ constexpr std::string_view kFormat = "fringe-calibration/1";
 /// Largest accepted |R^T R - I| (Frobenius norm): files hold 15-17 significant digits, so a
 /// true rotation is orthonormal to ~1e-15; 1e-6 also admits rotations printed with 7 digits.
 constexpr double kRotationTolerance = 1e-6;
-/// Tolerance on the fixed entries of K (0 and 1), which calibration tools write exactly.
-constexpr double kIntrinsicsTolerance = 1e-12;
 constexpr std::array<std::size_t, 6> kDistortionCounts = {0, 4, 5, 8, 12, 14};
 constexpr long kMaxImageSide = 1 << 16;
 
@@ -33,8 +31,9 @@ bool IsSupportedFormat(const std::string& format, std::string_view expected) {
       format[expected.size()] != '.') {
     return false;
   }
-  return std::all_of(format.begin() + expected.size() + 1, format.end(),
-                     [](char c) { return c >= '0' && c <= '9'; });
+  return std::all_of(format.begin() + expected.size() + 1, format.end(), [](char c) {
+    return c >= '0' && c <= '9';
+  });
 }
 
 std::string FormatNumber(double x) {
@@ -52,16 +51,16 @@ double ReadFocalLength(const json& value, const std::string& name) {
   } else if (!IsNonFiniteLiteral(value, &got)) {
     got = Describe(value);
   }
-  FRINGE_THROW(FormatError) << name << ": focal length must be finite and > 0 (got " << got
-                            << ")";
+  FRINGE_THROW(FormatError) << name << ": focal length must be finite and > 0 (got " << got << ")";
 }
 
 long ReadImageSide(const json& object, std::string_view key, const std::string& parent) {
   const std::string name = KeyName(parent, key);
   const long side = AsInteger(Require(object, key, parent), name);
   if (side <= 0 || side > kMaxImageSide) {
-    FRINGE_THROW(FormatError) << name << ": must be a positive number of pixels (<= "
-                              << kMaxImageSide << ") (got " << side << ")";
+    FRINGE_THROW(FormatError) << name
+                              << ": must be a positive number of pixels (<= " << kMaxImageSide
+                              << ") (got " << side << ")";
   }
   return side;
 }
@@ -73,12 +72,12 @@ Eigen::Matrix3d ReadIntrinsics(const json& value, const std::string& name) {
   ReadFocalLength(value[0][0], IndexName(IndexName(name, 0), 0));
   ReadFocalLength(value[1][1], IndexName(IndexName(name, 1), 1));
   const Eigen::Matrix3d K = AsMatrix3(value, name);
-  if (std::fabs(K(1, 0)) > kIntrinsicsTolerance) {
-    FRINGE_THROW(FormatError) << IndexName(IndexName(name, 1), 0) << ": must be 0 (got "
-                              << K(1, 0) << ")";
+  // The fixed entries are exact (calibration tools write 0 and 1), as PinholeModel requires.
+  if (K(1, 0) != 0.0) {
+    FRINGE_THROW(FormatError) << IndexName(IndexName(name, 1), 0) << ": must be 0 (got " << K(1, 0)
+                              << ")";
   }
-  if (std::fabs(K(2, 0)) > kIntrinsicsTolerance || std::fabs(K(2, 1)) > kIntrinsicsTolerance ||
-      std::fabs(K(2, 2) - 1.0) > kIntrinsicsTolerance) {
+  if (K(2, 0) != 0.0 || K(2, 1) != 0.0 || K(2, 2) != 1.0) {
     FRINGE_THROW(FormatError) << IndexName(name, 2) << ": must be [0, 0, 1] (got [" << K(2, 0)
                               << ", " << K(2, 1) << ", " << K(2, 2) << "])";
   }
@@ -108,6 +107,8 @@ PinholeModel ReadDevice(const json& root, std::string_view key, const std::strin
   device.height = static_cast<int>(ReadImageSide(object, "height", name));
   device.K = ReadIntrinsics(Require(object, "K", name), KeyName(name, "K"));
   device.dist = ReadDistortion(Require(object, "dist", name), KeyName(name, "dist"));
+  std::string why;  // the model's remaining rules (e.g. tilt angles within ±π/2)
+  if (!device.IsValid(&why)) FRINGE_THROW(FormatError) << name << ": " << why;
   return device;
 }
 
@@ -141,11 +142,10 @@ ordered_json DeviceToJson(const PinholeModel& device, const std::string& name) {
 
 }  // namespace
 
-Calibration ReadCalibration(const std::filesystem::path& path) {
-  const json root = ReadJsonFile(path);
-  const std::string file = path.string();
-  const std::string top = file + ":";
-  ExpectObject(root, file);
+Calibration CalibrationFromJson(const nlohmann::json& root, const std::string& context) {
+  const std::string top = context;
+  const std::string name = context.ends_with(':') ? context.substr(0, context.size() - 1) : context;
+  ExpectObject(root, name);
 
   const std::string format = AsString(Require(root, "format", top), KeyName(top, "format"));
   if (!IsSupportedFormat(format, kFormat)) {
@@ -158,9 +158,9 @@ Calibration ReadCalibration(const std::filesystem::path& path) {
                               << "\" (expected \"mm\": lengths are millimetres)";
   }
   if (const json* model = Find(root, "model")) {
-    const std::string name = AsString(*model, KeyName(top, "model"));
-    if (name != "pinhole") {
-      FRINGE_THROW(FormatError) << KeyName(top, "model") << ": unsupported model \"" << name
+    const std::string model_name = AsString(*model, KeyName(top, "model"));
+    if (model_name != "pinhole") {
+      FRINGE_THROW(FormatError) << KeyName(top, "model") << ": unsupported model \"" << model_name
                                 << "\" (this version reads \"pinhole\")";
     }
   }
@@ -176,15 +176,14 @@ Calibration ReadCalibration(const std::filesystem::path& path) {
                                  "triangulation needs a baseline)";
   }
   std::string why;
-  if (!calibration.IsValid(&why)) FRINGE_THROW(FormatError) << file << ": " << why;
+  if (!calibration.IsValid(&why)) FRINGE_THROW(FormatError) << name << ": " << why;
   return calibration;
 }
 
-void WriteCalibration(const Calibration& calibration, const std::filesystem::path& path) {
+nlohmann::ordered_json CalibrationToJson(const Calibration& calibration) {
   std::string why;
   if (!calibration.IsValid(&why)) {
-    FRINGE_THROW(InvalidArgumentError) << path.string() << ": refusing to write an invalid "
-                                       << "calibration: " << why;
+    FRINGE_THROW(InvalidArgumentError) << "refusing to write an invalid calibration: " << why;
   }
   ordered_json out;
   out["format"] = kFormat;
@@ -193,6 +192,20 @@ void WriteCalibration(const Calibration& calibration, const std::filesystem::pat
   out["projector"] = DeviceToJson(calibration.projector, "projector");
   out["R"] = MatrixToJson(calibration.R, "R");
   out["T"] = VectorToJson(calibration.T, "T");
+  return out;
+}
+
+Calibration ReadCalibration(const std::filesystem::path& path) {
+  return CalibrationFromJson(ReadJsonFile(path), path.string() + ":");
+}
+
+void WriteCalibration(const Calibration& calibration, const std::filesystem::path& path) {
+  ordered_json out;
+  try {
+    out = CalibrationToJson(calibration);
+  } catch (const InvalidArgumentError& e) {
+    throw InvalidArgumentError(path.string() + ": " + e.what());
+  }
   WriteJsonFile(out, path);
 }
 

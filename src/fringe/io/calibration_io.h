@@ -3,7 +3,10 @@
 
 #include "fringe/geometry/camera.h"
 
+#include <nlohmann/json.hpp>
+
 #include <filesystem>
+#include <string>
 
 namespace fringe {
 
@@ -12,7 +15,17 @@ namespace fringe {
 /// "calibration.json: R: not a rotation (|R^T R - I| = 0.3)".
 Calibration ReadCalibration(const std::filesystem::path& path);
 
-/// Writes a fringe-calibration/1 file.
+/// Writes a fringe-calibration/1 file (numbers with round-trip precision, so ReadCalibration
+/// gives back exactly the same values). Throws InvalidArgumentError, writing nothing, when
+/// `calibration.IsValid` fails; IoError when the file cannot be written.
 void WriteCalibration(const Calibration& calibration, const std::filesystem::path& path);
+
+/// The checks of ReadCalibration on a JSON object already parsed (e.g. a calibration embedded
+/// in another file). `context` names the object in messages and keys are appended to it:
+/// "calibration.json:" gives "calibration.json: camera.K[0][0]", "scene.json: calibration"
+/// gives "scene.json: calibration.camera.K[0][0]". Throws FormatError.
+Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& context);
+/// The JSON object WriteCalibration writes. Throws InvalidArgumentError when invalid.
+nlohmann::ordered_json CalibrationToJson(const Calibration& calibration);
 
 }  // namespace fringe

@@ -1,12 +1,12 @@
 #include "fringe/io/json_util.h"
 
 #include "fringe/core/error.h"
+#include "fringe/io/file_util.h"
 
 #include <cctype>
 #include <cmath>
 #include <cstdlib>
 #include <fstream>
-#include <iterator>
 #include <sstream>
 
 namespace fringe::io_internal {
@@ -19,13 +19,13 @@ namespace {
 // -Infinity, and an overflowing literal (1e999) reads as infinity elsewhere. Such tokens
 // (outside strings) are replaced by a tagged string so that the key they belong to can be
 // named in the error ("camera.K[0][0]: focal length must be finite and > 0 (got NaN)").
-constexpr std::string_view kNonFiniteTag = "\x1b" "fringe-non-finite:";
+constexpr std::string_view kNonFiniteTag =
+    "\x1b"
+    "fringe-non-finite:";
 // The tag as JSON text: a string whose first character is ESC (escaped as \u001b).
 constexpr std::string_view kNonFiniteTagJson = "\\u001bfringe-non-finite:";
 
-bool IsWordChar(char c) {
-  return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '_';
-}
+bool IsWordChar(char c) { return std::isalnum(static_cast<unsigned char>(c)) != 0 || c == '_'; }
 
 // Returns true and the rewritten text when `text` contains non-finite tokens.
 bool ReplaceNonFiniteTokens(const std::string& text, std::string* out) {
@@ -53,10 +53,11 @@ bool ReplaceNonFiniteTokens(const std::string& text, std::string* out) {
       continue;
     }
     const bool word_start = i == 0 || !IsWordChar(text[i - 1]);
-    if (word_start && (c == '-' || c == 'N' || c == 'I' || std::isdigit(static_cast<unsigned char>(c)))) {
+    if (word_start &&
+        (c == '-' || c == 'N' || c == 'I' || std::isdigit(static_cast<unsigned char>(c)))) {
       std::size_t end = i;
-      while (end < text.size() && (IsWordChar(text[end]) || text[end] == '-' || text[end] == '+' ||
-                                   text[end] == '.')) {
+      while (end < text.size() &&
+             (IsWordChar(text[end]) || text[end] == '-' || text[end] == '+' || text[end] == '.')) {
         ++end;
       }
       const std::string token = text.substr(i, end - i);
@@ -106,15 +107,7 @@ bool IsNonFiniteLiteral(const json& value, std::string* spelled) {
 
 json ReadJsonFile(const std::filesystem::path& path) {
   const std::string file = path.string();
-  std::error_code ec;
-  if (!std::filesystem::exists(path, ec)) FRINGE_THROW(IoError) << file << ": does not exist";
-  if (std::filesystem::is_directory(path, ec)) {
-    FRINGE_THROW(IoError) << file << ": is a folder, expected a JSON file";
-  }
-  std::ifstream in(path, std::ios::binary);
-  if (!in) FRINGE_THROW(IoError) << file << ": cannot open for reading";
-  std::string text((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
-  if (in.bad()) FRINGE_THROW(IoError) << file << ": read error";
+  const std::string text = ReadWholeFile(path, file, "a JSON file");
   try {
     return json::parse(text);
   } catch (const json::exception& e) {
@@ -177,8 +170,8 @@ std::string Describe(const json& value) {
 }
 
 void ExpectObject(const json& value, const std::string& name) {
-  if (!value.is_object()) FRINGE_THROW(FormatError) << name << ": expected an object (got "
-                                                     << Describe(value) << ")";
+  if (!value.is_object())
+    FRINGE_THROW(FormatError) << name << ": expected an object (got " << Describe(value) << ")";
 }
 
 void ExpectArray(const json& value, const std::string& name, long size) {
@@ -195,8 +188,8 @@ void ExpectArray(const json& value, const std::string& name, long size) {
 
 const json& Require(const json& object, std::string_view key, const std::string& parent) {
   const auto it = object.find(key);
-  if (it == object.end()) FRINGE_THROW(FormatError) << KeyName(parent, key)
-                                                     << ": missing required key";
+  if (it == object.end())
+    FRINGE_THROW(FormatError) << KeyName(parent, key) << ": missing required key";
   return *it;
 }
 
@@ -213,8 +206,7 @@ double AsFiniteNumber(const json& value, const std::string& name) {
     FRINGE_THROW(FormatError) << name << ": expected a number (got " << Describe(value) << ")";
   }
   const double x = value.get<double>();
-  if (!std::isfinite(x)) FRINGE_THROW(FormatError) << name << ": must be finite (got " << x
-                                                    << ")";
+  if (!std::isfinite(x)) FRINGE_THROW(FormatError) << name << ": must be finite (got " << x << ")";
   return x;
 }
 
@@ -238,8 +230,7 @@ std::string AsString(const json& value, const std::string& name) {
 
 bool AsBool(const json& value, const std::string& name) {
   if (!value.is_boolean()) {
-    FRINGE_THROW(FormatError) << name << ": expected true or false (got " << Describe(value)
-                              << ")";
+    FRINGE_THROW(FormatError) << name << ": expected true or false (got " << Describe(value) << ")";
   }
   return value.get<bool>();
 }
@@ -264,8 +255,8 @@ Eigen::Vector3d AsVector3(const json& value, const std::string& name) {
 
 double FiniteForJson(double value, const std::string& name) {
   if (!std::isfinite(value)) {
-    FRINGE_THROW(InvalidArgumentError) << name << ": cannot write " << value
-                                       << " (JSON holds finite numbers only)";
+    FRINGE_THROW(InvalidArgumentError)
+        << name << ": cannot write " << value << " (JSON holds finite numbers only)";
   }
   return value;
 }

@@ -16,7 +16,8 @@ Axis AxisFromJson(const json& object, const std::string& context) {
   const std::string axis = AsString(Require(object, "axis", context), name);
   if (axis == "x") return Axis::kX;
   if (axis == "y") return Axis::kY;
-  FRINGE_THROW(FormatError) << name << ": unknown axis \"" << axis << "\" (expected \"x\" or \"y\")";
+  FRINGE_THROW(FormatError) << name << ": unknown axis \"" << axis
+                            << "\" (expected \"x\" or \"y\")";
 }
 
 // The format's spellings (kept here rather than borrowed from ToString so that the file format
@@ -89,8 +90,8 @@ PatternSpec PatternFromJson(const nlohmann::json& object, const std::string& con
                                 << bits << ")";
     }
     if (bit < 0 || bit >= bits) {
-      FRINGE_THROW(FormatError) << bit_name << ": must be in [0, bits) = [0, " << bits
-                                << ") (got " << bit << "; bit 0 is the most significant)";
+      FRINGE_THROW(FormatError) << bit_name << ": must be in [0, bits) = [0, " << bits << ") (got "
+                                << bit << "; bit 0 is the most significant)";
     }
     spec.bits = static_cast<int>(bits);
     spec.bit = static_cast<int>(bit);
@@ -103,8 +104,7 @@ PatternSpec PatternFromJson(const nlohmann::json& object, const std::string& con
       const std::string level_name = KeyName(context, "level");
       spec.level = AsFiniteNumber(*level, level_name);
       if (spec.level < 0.0 || spec.level > 1.0) {
-        FRINGE_THROW(FormatError) << level_name << ": must be in [0, 1] (got " << spec.level
-                                  << ")";
+        FRINGE_THROW(FormatError) << level_name << ": must be in [0, 1] (got " << spec.level << ")";
       }
     }
   } else {

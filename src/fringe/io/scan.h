@@ -46,7 +46,11 @@ struct Scan {
 /// PNG/TIFF/BMP image; all images share size and bit depth; the image size equals the
 /// calibration's camera size; each pattern is valid. Colour images are converted to grey
 /// (noted in the log); 16-bit stays 16-bit. Errors name the file and image index.
-/// `calibration_override` (non-empty) replaces the manifest's calibration file.
+/// `calibration_override` (non-empty) replaces the manifest's calibration file; it is used
+/// as given (relative to the working directory), while the manifest's own paths resolve
+/// against the manifest's folder. Without either, FormatError. Images are decoded in
+/// parallel; `progress` gets stage "load images" (0 first, 1 last; calls may come from
+/// worker threads). Missing files are IoError, everything else FormatError.
 Scan LoadScan(const std::filesystem::path& manifest_path,
               const std::filesystem::path& calibration_override = {},
               const ProgressCallback& progress = {});

@@ -27,8 +27,8 @@ void CheckSpec(const PatternSpec& spec, const char* function) {
 
 void CheckSize(int width, int height, const char* function) {
   if (width <= 0 || height <= 0) {
-    FRINGE_THROW(InvalidArgumentError) << function << ": projector size " << width << "x"
-                                       << height << ", expected positive width and height";
+    FRINGE_THROW(InvalidArgumentError) << function << ": projector size " << width << "x" << height
+                                       << ", expected positive width and height";
   }
 }
 
@@ -36,8 +36,8 @@ void CheckSize(int width, int height, const char* function) {
 double ProfileValue(const PatternSpec& spec, double coord, int extent) {
   switch (spec.kind) {
     case PatternKind::kSinusoid:
-      return 0.5 + 0.5 * std::cos(2.0 * std::numbers::pi * spec.periods * coord / extent +
-                                  spec.shift);
+      return 0.5 +
+             0.5 * std::cos(2.0 * std::numbers::pi * spec.periods * coord / extent + spec.shift);
     case PatternKind::kGray: {
       const int s = GrayStripe(coord, extent, spec.bits);
       const int g = s ^ (s >> 1);
@@ -189,8 +189,8 @@ int GrayStripe(double coord, int extent, int bits) {
         << "GrayStripe: bits = " << bits << ", expected 1 <= bits <= " << kMaxGrayBits;
   }
   if (!std::isfinite(coord)) {
-    FRINGE_THROW(InvalidArgumentError) << "GrayStripe: coordinate " << coord
-                                       << ", expected a finite value";
+    FRINGE_THROW(InvalidArgumentError)
+        << "GrayStripe: coordinate " << coord << ", expected a finite value";
   }
   const int stripes = 1 << bits;
   const double s = std::floor((coord + 0.5) * stripes / extent);
@@ -208,8 +208,8 @@ double PatternValue(const PatternSpec& spec, double u, double v, int width, int 
 cv::Mat_<float> RenderPattern(const PatternSpec& spec, int width, int height) {
   CheckSpec(spec, "RenderPattern");
   CheckSize(width, height, "RenderPattern");
-  return RenderProfile<float>(spec, width, height,
-                              [](double value) { return static_cast<float>(value); });
+  return RenderProfile<float>(
+      spec, width, height, [](double value) { return static_cast<float>(value); });
 }
 
 cv::Mat_<uint8_t> RenderPattern8(const PatternSpec& spec, int width, int height, double gamma) {
@@ -231,8 +231,7 @@ std::vector<PatternSpec> MakeSinusoidSet(Axis axis, std::span<const double> peri
     FRINGE_THROW(InvalidArgumentError) << "MakeSinusoidSet: no periods given";
   }
   if (steps < 1) {
-    FRINGE_THROW(InvalidArgumentError) << "MakeSinusoidSet: steps = " << steps
-                                       << ", expected >= 1";
+    FRINGE_THROW(InvalidArgumentError) << "MakeSinusoidSet: steps = " << steps << ", expected >= 1";
   }
   std::vector<PatternSpec> set;
   set.reserve(periods.size() * steps);
@@ -264,21 +263,21 @@ std::vector<PatternSpec> MakeGrayCodeSet(Axis axis, int bits, bool with_inverted
 
 int ComplementaryGrayBits(double periods) {
   if (!(std::isfinite(periods) && periods >= 1.0)) {
-    FRINGE_THROW(InvalidArgumentError) << "ComplementaryGrayBits: periods = " << periods
-                                       << ", expected a finite value >= 1";
+    FRINGE_THROW(InvalidArgumentError)
+        << "ComplementaryGrayBits: periods = " << periods << ", expected a finite value >= 1";
   }
   const double stripes = 2.0 * periods;
   int exponent = 0;
   const double mantissa = std::frexp(stripes, &exponent);  // stripes = mantissa * 2^exponent
   if (mantissa != 0.5) {
-    FRINGE_THROW(InvalidArgumentError) << "ComplementaryGrayBits: 2*periods = " << stripes
-                                       << " is not a power of two";
+    FRINGE_THROW(InvalidArgumentError)
+        << "ComplementaryGrayBits: 2*periods = " << stripes << " is not a power of two";
   }
   const int bits = exponent - 1;
   if (bits > kMaxGrayBits) {
-    FRINGE_THROW(InvalidArgumentError) << "ComplementaryGrayBits: periods = " << periods
-                                       << " needs " << bits << " bits, at most "
-                                       << kMaxGrayBits << " supported";
+    FRINGE_THROW(InvalidArgumentError)
+        << "ComplementaryGrayBits: periods = " << periods << " needs " << bits << " bits, at most "
+        << kMaxGrayBits << " supported";
   }
   return bits;
 }

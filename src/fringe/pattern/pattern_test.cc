@@ -43,8 +43,8 @@ TEST(PatternTest, RenderedSinusoidMatchesValueEverywhere) {
     double max_error = 0.0;
     for (int v = 0; v < height; ++v) {
       for (int u = 0; u < width; ++u) {
-        max_error = std::max(
-            max_error, std::abs(image(v, u) - PatternValue(spec, u, v, width, height)));
+        max_error =
+            std::max(max_error, std::abs(image(v, u) - PatternValue(spec, u, v, width, height)));
       }
     }
     EXPECT_LE(max_error, kFloatTolerance) << ToString(axis);
@@ -53,8 +53,8 @@ TEST(PatternTest, RenderedSinusoidMatchesValueEverywhere) {
 
 // Reference implementation of the DESIGN.md §2 Gray code, written out independently.
 int ReferenceGrayBit(int u, int width, int bits, int bit) {
-  const int stripe = std::min((1 << bits) - 1,
-                              static_cast<int>(std::floor((u + 0.5) * (1 << bits) / width)));
+  const int stripe =
+      std::min((1 << bits) - 1, static_cast<int>(std::floor((u + 0.5) * (1 << bits) / width)));
   const int code = stripe ^ (stripe >> 1);
   return (code >> (bits - 1 - bit)) & 1;
 }
@@ -67,7 +67,7 @@ TEST(PatternTest, GrayStripeAndCodeFollowFormula) {
     ASSERT_EQ(GrayStripe(u, width, bits), expected) << "u " << u;
   }
   EXPECT_EQ(GrayStripe(-0.5, width, bits), 0);
-  EXPECT_EQ(GrayStripe(-20, width, bits), 0);           // clamped below
+  EXPECT_EQ(GrayStripe(-20, width, bits), 0);            // clamped below
   EXPECT_EQ(GrayStripe(width - 0.5, width, bits), 127);  // right edge clamped into range
   EXPECT_EQ(GrayStripe(5000, width, bits), 127);
 
@@ -129,13 +129,15 @@ TEST(PatternTest, ComplementaryGrayBitsValuesAndErrors) {
   EXPECT_EQ(ComplementaryGrayBits(1), 1);
   EXPECT_EQ(ComplementaryGrayBits(16), 5);
   EXPECT_EQ(ComplementaryGrayBits(1024), 11);
-  EXPECT_THROW_MSG(ComplementaryGrayBits(48), InvalidArgumentError,
-                   "2*periods = 96 is not a power of two");
+  EXPECT_THROW_MSG(
+      ComplementaryGrayBits(48), InvalidArgumentError, "2*periods = 96 is not a power of two");
   EXPECT_THROW_MSG(ComplementaryGrayBits(2.5), InvalidArgumentError, "not a power of two");
-  EXPECT_THROW_MSG(ComplementaryGrayBits(0.5), InvalidArgumentError, "expected a finite value >= 1");
+  EXPECT_THROW_MSG(
+      ComplementaryGrayBits(0.5), InvalidArgumentError, "expected a finite value >= 1");
   EXPECT_THROW_MSG(ComplementaryGrayBits(-4), InvalidArgumentError, "periods = -4");
   EXPECT_THROW_MSG(ComplementaryGrayBits(std::nan("")), InvalidArgumentError, "periods = nan");
-  EXPECT_THROW_MSG(ComplementaryGrayBits(std::ldexp(1.0, 30)), InvalidArgumentError,
+  EXPECT_THROW_MSG(ComplementaryGrayBits(std::ldexp(1.0, 30)),
+                   InvalidArgumentError,
                    "needs 31 bits, at most 24 supported");
 }
 
@@ -152,11 +154,13 @@ TEST(PatternTest, SinusoidSetIsFrequencyMajorWithEqualShifts) {
       EXPECT_DOUBLE_EQ(spec.shift, 2 * kPi * k / 4);
     }
   }
-  EXPECT_THROW_MSG(MakeSinusoidSet(Axis::kX, std::vector<double>{}, 4), InvalidArgumentError,
+  EXPECT_THROW_MSG(MakeSinusoidSet(Axis::kX, std::vector<double>{}, 4),
+                   InvalidArgumentError,
                    "no periods given");
-  EXPECT_THROW_MSG(MakeSinusoidSet(Axis::kX, periods, 0), InvalidArgumentError,
-                   "steps = 0, expected >= 1");
-  EXPECT_THROW_MSG(MakeSinusoidSet(Axis::kX, std::vector<double>{8, 0}, 3), InvalidArgumentError,
+  EXPECT_THROW_MSG(
+      MakeSinusoidSet(Axis::kX, periods, 0), InvalidArgumentError, "steps = 0, expected >= 1");
+  EXPECT_THROW_MSG(MakeSinusoidSet(Axis::kX, std::vector<double>{8, 0}, 3),
+                   InvalidArgumentError,
                    "periods[1]: periods = 0, expected a finite value > 0");
 }
 
@@ -176,7 +180,8 @@ TEST(PatternTest, GrayCodeSetOrdering) {
     EXPECT_EQ(paired[i].bit, i / 2);
     EXPECT_EQ(paired[i].inverted, i % 2 == 1);
   }
-  EXPECT_THROW_MSG(MakeGrayCodeSet(Axis::kX, 0, false), InvalidArgumentError,
+  EXPECT_THROW_MSG(MakeGrayCodeSet(Axis::kX, 0, false),
+                   InvalidArgumentError,
                    "bits = 0, expected 1 <= bits <= 24");
   EXPECT_THROW_MSG(MakeGrayCodeSet(Axis::kX, 25, true), InvalidArgumentError, "bits = 25");
 }
@@ -209,7 +214,8 @@ TEST(PatternTest, RenderPattern8AppliesGammaPreCompensation) {
   EXPECT_EQ(cv::countNonZero(white != 255), 0);
   const cv::Mat_<uint8_t> grey = RenderPattern8(PatternSpec::Flat(0.5), 4, 4, 2.2);
   EXPECT_EQ(grey(3, 3), std::lround(255 * std::pow(0.5, 1 / 2.2)));  // 186
-  EXPECT_THROW_MSG(RenderPattern8(spec, 4, 4, 0.0), InvalidArgumentError,
+  EXPECT_THROW_MSG(RenderPattern8(spec, 4, 4, 0.0),
+                   InvalidArgumentError,
                    "gamma = 0, expected a finite value > 0");
   EXPECT_THROW_MSG(RenderPattern8(spec, 4, 4, std::nan("")), InvalidArgumentError, "gamma = nan");
 }
@@ -257,7 +263,8 @@ TEST(PatternTest, IsValidRejectsBadFieldsWithMessage) {
 
 TEST(PatternTest, RenderAndValueRejectBadSizes) {
   const PatternSpec spec = PatternSpec::Sinusoid(Axis::kX, 4, 0);
-  EXPECT_THROW_MSG(RenderPattern(spec, 0, 8), InvalidArgumentError,
+  EXPECT_THROW_MSG(RenderPattern(spec, 0, 8),
+                   InvalidArgumentError,
                    "RenderPattern: projector size 0x8, expected positive width and height");
   EXPECT_THROW_MSG(RenderPattern8(spec, 8, -1, 1.0), InvalidArgumentError, "size 8x-1");
   EXPECT_THROW_MSG(PatternValue(spec, 1, 1, 0, 0), InvalidArgumentError, "size 0x0");

@@ -49,7 +49,7 @@ inline float FastAtan2(float y, float x) {
   const float ay = std::fabs(y);
   const float hi = ax > ay ? ax : ay;
   const float lo = ax > ay ? ay : ax;
-  const float t = hi > 0.0f ? lo / hi : 0.0f;
+  const float t = lo / (hi > 0.0f ? hi : 1.0f);  // unconditional division: no branch
   const float t2 = t * t;
   float p = kC6;
   p = internal::MulAdd(p, t2, kC5);

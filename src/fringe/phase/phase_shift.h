@@ -9,7 +9,8 @@
 // σ_φ = sqrt(2/N)·σ_I/B (DESIGN.md §4, PhaseNoiseSigma).
 //
 // Saturated samples (at the sensor ceiling) break the model; pixels with any are solved
-// again from their unsaturated samples alone, and are invalid when too few remain.
+// again from the normal equations of their unsaturated samples alone (vectorised, closed-form
+// 3×3 inverse), and are invalid when too few remain or those are ill-conditioned.
 #pragma once
 
 #include <opencv2/core.hpp>
@@ -31,12 +32,19 @@ struct PhaseShiftOptions {
   float saturation_level = -1.0f;
   /// Fewer usable samples -> invalid. In [3, 255].
   int min_samples = 3;
-  /// Smallest accepted reciprocal condition number σ_min/σ_max of the design matrix
-  /// [1, cos s_k, −sin s_k] (over all frames, and per pixel over the samples kept after
-  /// dropping saturated ones). The noise gain on a and b grows roughly as 0.3/rcond (about
-  /// 0.8 for equal shifts, rcond 0.71 for N = 3); 0.01 rejects e.g. three shifts within
-  /// 0.2 rad but keeps three of twelve equal steps (rcond 0.034). In (0, 1].
+  /// Smallest accepted reciprocal condition number 1/(‖X‖_F·‖X⁺‖_F) (Frobenius norm) of the
+  /// design matrix X with rows [1, cos s_k, −sin s_k], over all frames and, per pixel, over
+  /// the samples kept after dropping saturated ones. It is 0.316 for any N equal steps; the
+  /// noise gain on a and b grows roughly as 0.2/rcond (0.82 for 3 equal steps). 0.01 rejects
+  /// e.g. three shifts spread over 0.4 rad (rcond 0.0047) but keeps three adjacent steps of
+  /// twelve (0.033). In (0, 1].
   double min_reciprocal_condition = 0.01;
+  /// Outputs to fill besides phase and valid. Those switched off are released (left empty),
+  /// which saves their memory traffic, e.g. for the coarse frequencies of a scan whose
+  /// modulation and offset nobody reads.
+  bool output_modulation = true;
+  bool output_offset = true;
+  bool output_samples = true;
 
   bool IsValid(std::string* why) const;
 };
@@ -60,7 +68,8 @@ WrappedPhase ComputeWrappedPhase(std::span<const cv::Mat> frames,
                                  const PhaseShiftOptions& options = {});
 
 /// As above, writing into `out`; reuses its buffers when they already have the frame size
-/// (no allocation then). `out` must not share memory with `frames`.
+/// (no allocation then) and releases those the options switch off. `out` must not share
+/// memory with `frames`.
 void ComputeWrappedPhase(std::span<const cv::Mat> frames,
                          std::span<const double> shifts,
                          const PhaseShiftOptions& options,

@@ -187,6 +187,9 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
        {{"pixels_changed", r.repair.pixels_changed},
         {"pixels_invalidated", r.repair.pixels_invalidated},
         {"iterations", r.repair.iterations}}},
+      {"noise_sigma", r.noise_sigma},
+      {"low_confidence_pixels", r.low_confidence_pixels},
+      {"order_outliers", r.order_outliers},
       {"depth", DepthJson(r)},
       {"times", TimesJson(r.times)},
       {"wall_ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -

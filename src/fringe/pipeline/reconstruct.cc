@@ -3,8 +3,11 @@
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 #include "fringe/io/scan.h"
+#include "fringe/phase/noise_estimate.h"
 
+#include <atomic>
 #include <chrono>
+#include <limits>
 #include <cmath>
 #include <numbers>
 #include <sstream>
@@ -62,46 +65,84 @@ void PhaseToProjector(const cv::Mat_<float>& phase, double extent, double period
 }
 
 // Wrong frame order (or wrong shifts in the manifest) shows as a fit residual of the order of
-// the modulation itself; noise alone leaves sigma·sqrt((N-3)/N)/B. Checked on a sparse grid of
-// well-modulated pixels (every 8th row and column), so it costs ~1/64 of a phase pass.
-// Groups of 3 images fit exactly and cannot be checked this way.
-void CheckFrameOrder(std::span<const cv::Mat> images,
-                     const SinusoidGroup& group,
-                     const WrappedPhase& phase,
-                     double min_modulation) {
-  const size_t n = group.images.size();
-  if (n < 4) return;
-  constexpr int kStride = 8;
-  constexpr double kMaxMedianResidual = 0.25;  // x B; noise gives < 0.05 at B > 20 sigma
-  std::vector<float> ratios;
-  std::vector<cv::Mat> frames = Gather(images, group.images);
-  for (int y = 0; y < phase.phase.rows; y += kStride) {
-    for (int x = 0; x < phase.phase.cols; x += kStride) {
-      const float b = phase.modulation(y, x);
-      if (!phase.valid(y, x) || !(b > 4.0 * min_modulation)) continue;
-      const float a = phase.offset(y, x), phi = phase.phase(y, x);
-      double sum = 0.0;
-      for (size_t k = 0; k < n; ++k) {
-        const double value = frames[k].depth() == CV_16U ? frames[k].at<uint16_t>(y, x)
-                                                          : frames[k].at<uint8_t>(y, x);
-        const double r = value - (a + b * std::cos(phi + group.shifts[k]));
-        sum += r * r;
-      }
-      ratios.push_back(static_cast<float>(std::sqrt(sum / n) / b));
+// the modulation itself; noise alone leaves σ_I·sqrt((N-3)/N)/B, < 0.05 at B > 20 σ_I.
+constexpr double kMaxMedianResidual = 0.25;
+
+void CheckFrameOrder(const SinusoidGroup& group, const FitResiduals& residuals) {
+  if (residuals.pixels < 16 || residuals.median_residual_over_modulation <= kMaxMedianResidual) {
+    return;
+  }
+  std::ostringstream list;
+  for (size_t k = 0; k < group.images.size(); ++k) list << (k ? ", " : "") << group.images[k];
+  FRINGE_THROW(InvalidArgumentError)
+      << "sinusoid " << ToString(group.axis) << " periods=" << group.periods << " (images "
+      << list.str() << "): the images do not fit their phase shifts (median residual "
+      << residuals.median_residual_over_modulation << " of the modulation, expected < "
+      << kMaxMedianResidual << "): wrong frame order or wrong shifts in the manifest?";
+}
+
+// Temporal unwrapping decides each fringe order by rounding a noisy phase difference; with
+// Gaussian noise of standard deviation s it fails with probability erfc(π/(√2·s)) (DESIGN
+// §4). Pixels whose s, predicted from their own modulation B and the sensor noise σ_I by the
+// noise law σ_φ = sqrt(2/N)·σ_I/B, exceeds π/(√2·confidence) are marked invalid.
+//   hierarchical step coarse c -> fine f, ratio R:  s² = R²·σ_φc² + σ_φf²
+//   Gray code + phase (margin π/2 instead of π):     s² = 4·σ_φf²
+long ApplyUnwrapConfidence(const ScanPlan& plan,
+                           const AxisPlan& axis,
+                           const std::vector<WrappedPhase>& groups,
+                           double sigma_intensity,
+                           double confidence,
+                           UnwrappedPhase* result) {
+  if (!(confidence > 0.0) || !(sigma_intensity > 0.0)) return 0;
+  const double max_s = std::numbers::pi / (std::sqrt(2.0) * confidence);
+  // Per step: the groups and the weights of their 1/B² in s²/σ_I².
+  std::vector<int> coarse, fine;
+  std::vector<double> wc, wf;
+  if (axis.method == UnwrapMethod::kHierarchical) {
+    for (size_t i = 1; i < axis.sinusoid_groups.size(); ++i) {
+      const SinusoidGroup& c = plan.sinusoids[axis.sinusoid_groups[i - 1]];
+      const SinusoidGroup& f = plan.sinusoids[axis.sinusoid_groups[i]];
+      const double ratio = f.periods / c.periods;
+      coarse.push_back(axis.sinusoid_groups[i - 1]);
+      fine.push_back(axis.sinusoid_groups[i]);
+      wc.push_back(ratio * ratio * 2.0 / static_cast<double>(c.images.size()));
+      wf.push_back(2.0 / static_cast<double>(f.images.size()));
     }
+  } else {
+    const SinusoidGroup& f = plan.sinusoids[axis.finest_group];
+    coarse.push_back(axis.finest_group);
+    fine.push_back(axis.finest_group);
+    wc.push_back(0.0);
+    wf.push_back(4.0 * 2.0 / static_cast<double>(f.images.size()));
   }
-  if (ratios.size() < 16) return;
-  std::nth_element(ratios.begin(), ratios.begin() + ratios.size() / 2, ratios.end());
-  const double median = ratios[ratios.size() / 2];
-  if (median > kMaxMedianResidual) {
-    std::ostringstream list;
-    for (size_t k = 0; k < n; ++k) list << (k ? ", " : "") << group.images[k];
-    FRINGE_THROW(InvalidArgumentError)
-        << "sinusoid " << ToString(group.axis) << " periods=" << group.periods << " (images "
-        << list.str() << "): the images do not fit their phase shifts (median residual "
-        << median << " of the modulation, expected < " << kMaxMedianResidual
-        << "): wrong frame order or wrong shifts in the manifest?";
-  }
+  const double limit = max_s * max_s / (sigma_intensity * sigma_intensity);
+  std::atomic<long> removed{0};
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  ParallelForRows(result->phase.rows, [&](int y0, int y1) {
+    long local = 0;
+    for (int y = y0; y < y1; ++y) {
+      uint8_t* valid = result->valid[y];
+      float* phase = result->phase[y];
+      for (int x = 0; x < result->phase.cols; ++x) {
+        if (!valid[x]) continue;
+        bool ok = true;
+        for (size_t s = 0; s < coarse.size() && ok; ++s) {
+          const float bc = groups[coarse[s]].modulation(y, x);
+          const float bf = groups[fine[s]].modulation(y, x);
+          const double v = wc[s] / (static_cast<double>(bc) * bc) +
+                           wf[s] / (static_cast<double>(bf) * bf);
+          ok = v <= limit;  // false for B = 0 (v = inf) and NaN
+        }
+        if (!ok) {
+          valid[x] = 0;
+          phase[x] = nan;
+          ++local;
+        }
+      }
+    }
+    removed += local;
+  });
+  return removed.load();
 }
 
 }  // namespace
@@ -114,11 +155,16 @@ bool ReconstructOptions::IsValid(std::string* why) const {
   if (!(min_modulation_8bit >= 0.0) || !std::isfinite(min_modulation_8bit)) {
     return fail("min_modulation_8bit must be finite and >= 0");
   }
+  if (!std::isfinite(noise_sigma)) return fail("noise_sigma must be finite");
+  if (!(unwrap_confidence >= 0.0) || !std::isfinite(unwrap_confidence)) {
+    return fail("unwrap_confidence must be finite and >= 0");
+  }
   std::string inner;
   if (!phase.IsValid(&inner)) return fail("phase: " + inner);
   if (!hierarchical.IsValid(&inner)) return fail("hierarchical: " + inner);
   if (!gray.IsValid(&inner)) return fail("gray: " + inner);
   if (!consistency.IsValid(&inner)) return fail("consistency: " + inner);
+  if (!outliers.IsValid(&inner)) return fail("outliers: " + inner);
   if (!triangulation.IsValid(&inner)) return fail("triangulation: " + inner);
   return true;
 }
@@ -169,6 +215,10 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       static_cast<float>(options_.min_modulation_8bit * full_scale / 255.0);
   out->groups.resize(plan_.sinusoids.size());
   auto t = Clock::now();
+  // Sensor noise: from the fit residuals of the groups with N >= 4 (pooled), else from the
+  // phase roughness of the finest group.
+  double variance_sum = 0.0;
+  long variance_pixels = 0;
   for (const AxisPlan& axis : plan_.axes) {
     for (int g : axis.sinusoid_groups) {
       const SinusoidGroup& group = plan_.sinusoids[g];
@@ -178,8 +228,29 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
           << "sinusoid " << ToString(group.axis) << " periods=" << group.periods
           << ": no pixel has fringe modulation above " << phase_options.min_modulation
           << " grey levels (projector off, lens covered, or the images are not fringes?)";
-      CheckFrameOrder(images, group, out->groups[g], phase_options.min_modulation);
+      if (group.images.size() >= 4) {
+        const double saturation = phase_options.saturation_level < 0.0f
+                                      ? full_scale
+                                      : static_cast<double>(phase_options.saturation_level);
+        const FitResiduals residuals = MeasureFitResiduals(
+            frames, group.shifts, out->groups[g], 4.0 * phase_options.min_modulation, saturation);
+        CheckFrameOrder(group, residuals);
+        if (residuals.pixels > 0) {
+          variance_sum += residuals.sigma_intensity * residuals.sigma_intensity * residuals.pixels;
+          variance_pixels += residuals.pixels;
+        }
+      }
     }
+  }
+  if (options_.noise_sigma > 0.0) {
+    out->noise_sigma = options_.noise_sigma;
+  } else if (variance_pixels > 0) {
+    out->noise_sigma = std::sqrt(variance_sum / static_cast<double>(variance_pixels));
+  } else {
+    const AxisPlan& axis = plan_.PrimaryAxis();
+    out->noise_sigma = EstimateNoiseFromPhaseRoughness(
+        out->groups[axis.finest_group],
+        static_cast<int>(plan_.sinusoids[axis.finest_group].images.size()));
   }
   out->times.phase_ms = MsSince(t);
   bar.Advance();
@@ -210,9 +281,17 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       *result = UnwrapWithGrayCode(level, out->gray, gray.bits, Extent(calibration_, axis.axis),
                                    options_.gray);
     }
+    out->low_confidence_pixels =
+        ApplyUnwrapConfidence(plan_, axis, out->groups, out->noise_sigma,
+                              options_.unwrap_confidence, result);
     if (options_.repair_fringe_orders) {
       const auto r = Clock::now();
       out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
+      repair_ms += MsSince(r);
+    }
+    if (options_.remove_order_outliers) {
+      const auto r = Clock::now();
+      out->order_outliers = RemoveOrderOutliers(&result->phase, &result->valid, options_.outliers);
       repair_ms += MsSince(r);
     }
   }

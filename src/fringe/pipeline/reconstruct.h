@@ -13,6 +13,7 @@
 #include "fringe/pipeline/scan_plan.h"
 #include "fringe/unwrap/gray_code.h"
 #include "fringe/unwrap/order_consistency.h"
+#include "fringe/unwrap/order_outliers.h"
 #include "fringe/unwrap/temporal.h"
 
 #include <opencv2/core.hpp>
@@ -35,8 +36,17 @@ struct ReconstructOptions {
   PhaseShiftOptions phase;          ///< min_modulation is set from min_modulation_8bit.
   HierarchicalOptions hierarchical;
   GrayCodeOptions gray;
+  /// Sensor noise σ_I per sample, input units; <= 0: measured from the scan (fit residuals
+  /// when a frequency has >= 4 shifts, else phase roughness).
+  double noise_sigma = 0.0;
+  /// Pixels whose temporal-unwrapping decision noise s (from their modulation and σ_I by the
+  /// noise law) exceeds π/(√2·unwrap_confidence) are invalid: their pixel-wise failure
+  /// probability erfc(unwrap_confidence) is too high to trust. 0 disables the test.
+  double unwrap_confidence = 2.0;
   bool repair_fringe_orders = true;  ///< run the spatial consistency pass.
   OrderConsistencyOptions consistency;
+  bool remove_order_outliers = true;  ///< drop pixels no neighbour direction confirms.
+  OrderOutlierOptions outliers;
   TriangulatorOptions triangulation;
   /// With both axes decoded, triangulate from column and row by least squares (slower)
   /// instead of from the column alone.
@@ -64,6 +74,9 @@ struct Reconstruction {
   UnwrappedPhase absolute_secondary; ///< of the second axis when decoded.
   GrayCodeDecode gray;               ///< when the Gray-code method ran.
   OrderConsistencySummary repair;
+  double noise_sigma = 0.0;        ///< σ_I used for validity (measured or given), input units.
+  long low_confidence_pixels = 0;  ///< invalidated by the unwrapping-confidence test.
+  long order_outliers = 0;         ///< invalidated as unconfirmed fringe orders.
   StageTimes times;
   long points = 0;
   int bit_depth = 8;

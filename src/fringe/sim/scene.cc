@@ -52,6 +52,14 @@ class JsonReader {
     FRINGE_THROW(FormatError) << file_ << ": " << key << ": " << what;
   }
 
+  // Throws for a validity reason "key: what" (as the IsValid methods word them), the key
+  // prefixed with `prefix`.
+  [[noreturn]] void ThrowReason(const std::string& prefix, const std::string& why) const {
+    const size_t colon = why.find(": ");
+    if (colon == std::string::npos) Throw(prefix.empty() ? "(document)" : prefix, why);
+    Throw(prefix + why.substr(0, colon), why.substr(colon + 2));
+  }
+
   static const char* TypeName(const Json& j) { return j.type_name(); }
 
   const Json& Get(const Json& object, const std::string& key, const std::string& path) const {
@@ -92,7 +100,8 @@ class JsonReader {
   }
 
   bool Bool(const Json& j, const std::string& path) const {
-    if (!j.is_boolean()) Throw(path, std::string("expected true or false (got ") + TypeName(j) + ")");
+    if (!j.is_boolean())
+      Throw(path, std::string("expected true or false (got ") + TypeName(j) + ")");
     return j.get<bool>();
   }
 
@@ -104,14 +113,16 @@ class JsonReader {
   std::vector<double> Numbers(const Json& j, const std::string& path) const {
     if (!j.is_array()) Throw(path, std::string("expected an array (got ") + TypeName(j) + ")");
     std::vector<double> out;
-    for (size_t i = 0; i < j.size(); ++i) out.push_back(Number(j[i], path + "[" + std::to_string(i) + "]"));
+    for (size_t i = 0; i < j.size(); ++i)
+      out.push_back(Number(j[i], path + "[" + std::to_string(i) + "]"));
     return out;
   }
 
   Eigen::Vector3d Vec3(const Json& j, const std::string& path) const {
     if (!j.is_array() || j.size() != 3) {
-      Throw(path, std::string("expected an array of 3 numbers (got ") +
-                      (j.is_array() ? std::to_string(j.size()) + " entries" : TypeName(j)) + ")");
+      Throw(path,
+            std::string("expected an array of 3 numbers (got ") +
+                (j.is_array() ? std::to_string(j.size()) + " entries" : TypeName(j)) + ")");
     }
     const std::vector<double> v = Numbers(j, path);
     return Eigen::Vector3d(v[0], v[1], v[2]);
@@ -119,8 +130,9 @@ class JsonReader {
 
   Eigen::Matrix3d Mat3(const Json& j, const std::string& path) const {
     if (!j.is_array() || j.size() != 3) {
-      Throw(path, std::string("expected 3 rows of 3 numbers (got ") +
-                      (j.is_array() ? std::to_string(j.size()) + " rows" : TypeName(j)) + ")");
+      Throw(path,
+            std::string("expected 3 rows of 3 numbers (got ") +
+                (j.is_array() ? std::to_string(j.size()) + " rows" : TypeName(j)) + ")");
     }
     Eigen::Matrix3d m;
     for (int r = 0; r < 3; ++r) m.row(r) = Vec3(j[r], path + "[" + std::to_string(r) + "]");
@@ -128,7 +140,9 @@ class JsonReader {
   }
 
   // Optional keys: return `fallback` when absent.
-  double NumberOr(const Json& object, const std::string& key, const std::string& path,
+  double NumberOr(const Json& object,
+                  const std::string& key,
+                  const std::string& path,
                   double fallback) const {
     auto it = object.find(key);
     return it == object.end() ? fallback : Number(*it, path);
@@ -201,8 +215,8 @@ Primitive ReadPrimitive(const JsonReader& in, const Json& j, int index) {
   const std::string path = "objects[" + std::to_string(index) + "]";
   in.Object(j, path);
   Primitive p;
-  p.kind = ParseKind(in, in.String(in.Get(j, "kind", path + ".kind"), path + ".kind"),
-                     path + ".kind");
+  p.kind =
+      ParseKind(in, in.String(in.Get(j, "kind", path + ".kind"), path + ".kind"), path + ".kind");
   if (auto it = j.find("name"); it != j.end()) {
     p.name = in.String(*it, path + ".name");
   } else {
@@ -226,7 +240,7 @@ Primitive ReadPrimitive(const JsonReader& in, const Json& j, int index) {
       break;
   }
   std::string why;
-  if (!p.IsValid(&why)) in.Throw(path + "." + why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
+  if (!p.IsValid(&why)) in.ThrowReason(path + ".", why);
   return p;
 }
 
@@ -236,14 +250,15 @@ Calibration BuiltInCalibration(const Eigen::Vector3d& aim_point) {
   Calibration c;
   c.camera.width = 1280;
   c.camera.height = 1024;
-  c.camera.K << 1500.0, 0.0, 639.5, 0.0, 1500.0, 511.5, 0.0, 0.0, 1.0;
+  c.camera.K << 2600.0, 0.0, 639.5, 0.0, 2600.0, 511.5, 0.0, 0.0, 1.0;
   c.camera.dist = {-0.05, 0.02, 0.0005, -0.0003, 0.0};
   c.projector.width = 1280;
   c.projector.height = 800;
-  c.projector.K << 1100.0, 0.0, 639.5, 0.0, 1100.0, 399.5, 0.0, 0.0, 1.0;
+  c.projector.K << 1900.0, 0.0, 639.5, 0.0, 1900.0, 399.5, 0.0, 0.0, 1.0;
   c.projector.dist = {-0.03, 0.01, 0.0002, 0.0001, 0.0};
-  // Projector 150 mm to the right of the camera, optical axis through `aim_point`.
-  const Eigen::Vector3d projector_center(150.0, 0.0, 0.0);
+  // Projector 110 mm to the right of the camera, optical axis through `aim_point`: a bench-top
+  // inspection head with a ~170 x 140 mm field at 350 mm and a ~17° triangulation angle.
+  const Eigen::Vector3d projector_center(110.0, 0.0, 0.0);
   const Eigen::Vector3d z = (aim_point - projector_center).normalized();
   const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized();
   const Eigen::Vector3d y = z.cross(x);
@@ -263,7 +278,8 @@ Primitive MakeSphere(const std::string& name, const Eigen::Vector3d& center, dou
   return p;
 }
 
-Primitive MakePlane(const std::string& name, const Eigen::Vector3d& point,
+Primitive MakePlane(const std::string& name,
+                    const Eigen::Vector3d& point,
                     const Eigen::Vector3d& normal) {
   Primitive p;
   p.name = name;
@@ -274,7 +290,9 @@ Primitive MakePlane(const std::string& name, const Eigen::Vector3d& point,
 }
 
 // A square rod of side `side` from sphere centre a to b (its ends end inside the spheres).
-Primitive MakeRod(const std::string& name, const Eigen::Vector3d& a, const Eigen::Vector3d& b,
+Primitive MakeRod(const std::string& name,
+                  const Eigen::Vector3d& a,
+                  const Eigen::Vector3d& b,
                   double side) {
   Primitive p;
   p.name = name;
@@ -290,7 +308,9 @@ Primitive MakeRod(const std::string& name, const Eigen::Vector3d& a, const Eigen
   return p;
 }
 
-void AddBallBar(const Eigen::Vector3d& a, const Eigen::Vector3d& b, double radius,
+void AddBallBar(const Eigen::Vector3d& a,
+                const Eigen::Vector3d& b,
+                double radius,
                 std::vector<Primitive>* objects) {
   objects->push_back(MakeSphere("ball_bar_a", a, radius));
   objects->push_back(MakeSphere("ball_bar_b", b, radius));
@@ -338,8 +358,9 @@ bool Primitive::IsValid(std::string* why) const {
       }
       double deviation = 0.0;
       if (!IsRotation(rotation, &deviation)) {
-        return Fail(why, "rotation: not a proper rotation (|R^T R - I| = " + Num(deviation) +
-                             ", det = " + Num(rotation.determinant()) + ")");
+        return Fail(why,
+                    "rotation: not a proper rotation (|R^T R - I| = " + Num(deviation) +
+                        ", det = " + Num(rotation.determinant()) + ")");
       }
       return true;
     }
@@ -360,8 +381,8 @@ bool SensorOptions::IsValid(std::string* why) const {
     return Fail(why, "sensor.bit_depth: must be 8 or 16 (got " + std::to_string(bit_depth) + ")");
   }
   if (!(std::isfinite(noise_sigma_dn) && noise_sigma_dn >= 0.0)) {
-    return Fail(why, "sensor.noise_sigma_dn: must be finite and >= 0 (got " +
-                         Num(noise_sigma_dn) + ")");
+    return Fail(why,
+                "sensor.noise_sigma_dn: must be finite and >= 0 (got " + Num(noise_sigma_dn) + ")");
   }
   if (!(std::isfinite(gain) && gain > 0.0)) {
     return Fail(why, "sensor.gain: must be finite and > 0 (got " + Num(gain) + ")");
@@ -371,20 +392,20 @@ bool SensorOptions::IsValid(std::string* why) const {
 
 bool IlluminationOptions::IsValid(std::string* why) const {
   if (!(std::isfinite(projector_dn) && projector_dn >= 0.0)) {
-    return Fail(why, "illumination.projector_dn: must be finite and >= 0 (got " +
-                         Num(projector_dn) + ")");
+    return Fail(
+        why, "illumination.projector_dn: must be finite and >= 0 (got " + Num(projector_dn) + ")");
   }
   if (!(std::isfinite(ambient_dn) && ambient_dn >= 0.0)) {
-    return Fail(why, "illumination.ambient_dn: must be finite and >= 0 (got " +
-                         Num(ambient_dn) + ")");
+    return Fail(why,
+                "illumination.ambient_dn: must be finite and >= 0 (got " + Num(ambient_dn) + ")");
   }
   if (!(std::isfinite(black_level) && black_level >= 0.0 && black_level < 1.0)) {
-    return Fail(why, "illumination.black_level: must be in [0, 1) (got " + Num(black_level) +
-                         ")");
+    return Fail(why, "illumination.black_level: must be in [0, 1) (got " + Num(black_level) + ")");
   }
   if (!(std::isfinite(reference_distance_mm) && reference_distance_mm >= 0.0)) {
-    return Fail(why, "illumination.reference_distance_mm: must be finite and >= 0 (got " +
-                         Num(reference_distance_mm) + ")");
+    return Fail(why,
+                "illumination.reference_distance_mm: must be finite and >= 0 (got " +
+                    Num(reference_distance_mm) + ")");
   }
   return true;
 }
@@ -412,6 +433,25 @@ Eigen::Vector3d Scene::Center() const {
 double Scene::ReferenceDistanceMm() const {
   if (illumination.reference_distance_mm > 0.0) return illumination.reference_distance_mm;
   return (Center() - calibration.ProjectorCenterInCamera()).norm();
+}
+
+Scene WithCameraWidth(const Scene& scene, int width) {
+  const PinholeModel& camera = scene.calibration.camera;
+  FRINGE_CHECK_GE(width, 8) << "camera width";
+  FRINGE_CHECK_GT(camera.width, 0) << "camera width of the scene";
+  const double s = static_cast<double>(width) / camera.width;
+  const int height = static_cast<int>(std::lround(camera.height * s));
+  FRINGE_CHECK_GE(height, 8) << "camera height for width " << width;
+  Scene out = scene;
+  PinholeModel& c = out.calibration.camera;
+  c.width = width;
+  c.height = height;
+  c.K(0, 0) *= s;
+  c.K(0, 1) *= s;
+  c.K(1, 1) *= s;
+  c.K(0, 2) = (c.K(0, 2) + 0.5) * s - 0.5;
+  c.K(1, 2) = (c.K(1, 2) + 0.5) * s - 0.5;
+  return out;
 }
 
 // ---- Ray casting --------------------------------------------------------------------------
@@ -593,13 +633,10 @@ Scene ReadSceneJson(const std::filesystem::path& path) {
     if (auto f = o.find("inverse_square_falloff"); f != o.end()) {
       l.inverse_square_falloff = in.Bool(*f, "illumination.inverse_square_falloff");
     }
-    l.reference_distance_mm = in.NumberOr(o, "reference_distance_mm",
-                                          "illumination.reference_distance_mm",
-                                          l.reference_distance_mm);
+    l.reference_distance_mm = in.NumberOr(
+        o, "reference_distance_mm", "illumination.reference_distance_mm", l.reference_distance_mm);
     std::string why;
-    if (!l.IsValid(&why)) {
-      in.Throw(why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
-    }
+    if (!l.IsValid(&why)) in.ThrowReason("", why);
   }
   if (auto it = j.find("sensor"); it != j.end()) {
     const Json& o = in.Object(*it, "sensor");
@@ -609,7 +646,7 @@ Scene ReadSceneJson(const std::filesystem::path& path) {
     s.gain = in.NumberOr(o, "gain", "sensor.gain", s.gain);
     if (auto f = o.find("seed"); f != o.end()) s.seed = in.UInt64(*f, "sensor.seed");
     std::string why;
-    if (!s.IsValid(&why)) in.Throw(why.substr(0, why.find(':')), why.substr(why.find(':') + 2));
+    if (!s.IsValid(&why)) in.ThrowReason("", why);
   }
   return scene;
 }
@@ -674,32 +711,32 @@ std::vector<std::string> BuiltInSceneNames() { return {"demo", "sphere", "plane"
 Scene MakeBuiltInScene(const std::string& name) {
   Scene scene;
   if (name == "demo") {
-    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 520.0));
+    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 370.0));
     scene.objects.push_back(
-        MakePlane("floor", Eigen::Vector3d(0.0, 0.0, 600.0), Eigen::Vector3d(0.0, 0.0, -1.0)));
-    scene.objects.push_back(MakeSphere("sphere", Eigen::Vector3d(-80.0, 20.0, 550.0), 50.0));
-    AddBallBar(Eigen::Vector3d(40.0, -70.0, 470.0), Eigen::Vector3d(120.0, 60.0, 440.0), 15.0,
+        MakePlane("floor", Eigen::Vector3d(0.0, 0.0, 400.0), Eigen::Vector3d(0.0, 0.0, -1.0)));
+    scene.objects.push_back(MakeSphere("sphere", Eigen::Vector3d(-35.0, 10.0, 370.0), 30.0));
+    AddBallBar(Eigen::Vector3d(25.0, -40.0, 345.0),
+               Eigen::Vector3d(60.0, 35.0, 330.0),
+               10.0,
                &scene.objects);
   } else if (name == "sphere") {
-    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 500.0));
-    scene.objects.push_back(MakeSphere("sphere", Eigen::Vector3d(0.0, 0.0, 500.0), 50.0));
+    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 350.0));
+    scene.objects.push_back(MakeSphere("sphere", Eigen::Vector3d(0.0, 0.0, 350.0), 30.0));
   } else if (name == "plane") {
-    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 500.0));
-    scene.objects.push_back(MakePlane("plane",
-                                      Eigen::Vector3d(0.0, 0.0, 500.0),
-                                      Eigen::Vector3d(0.1, -0.15, -1.0).normalized()));
+    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 350.0));
+    scene.objects.push_back(MakePlane(
+        "plane", Eigen::Vector3d(0.0, 0.0, 350.0), Eigen::Vector3d(0.1, -0.15, -1.0).normalized()));
   } else if (name == "ball-bar") {
-    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 500.0));
-    // Centres 200 mm apart: |(-90, -40, 520) - (90, 40, 480)| = sqrt(180² + 80² + 40²) ≈ 201;
-    // scale the offset to exactly 200 mm.
-    const Eigen::Vector3d mid(0.0, 0.0, 500.0);
-    const Eigen::Vector3d half = 100.0 * Eigen::Vector3d(180.0, 80.0, -40.0).normalized();
-    AddBallBar(mid - half, mid + half, 20.0, &scene.objects);
+    scene.calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 350.0));
+    // Centres exactly 120 mm apart along a direction tilted in depth.
+    const Eigen::Vector3d mid(0.0, 0.0, 350.0);
+    const Eigen::Vector3d half = 60.0 * Eigen::Vector3d(180.0, 80.0, -40.0).normalized();
+    AddBallBar(mid - half, mid + half, 12.0, &scene.objects);
   } else {
     std::string names;
     for (const std::string& n : BuiltInSceneNames()) names += (names.empty() ? "" : ", ") + n;
-    FRINGE_THROW(InvalidArgumentError) << "unknown built-in scene \"" << name
-                                       << "\" (expected one of: " << names << ")";
+    FRINGE_THROW(InvalidArgumentError)
+        << "unknown built-in scene \"" << name << "\" (expected one of: " << names << ")";
   }
   return scene;
 }

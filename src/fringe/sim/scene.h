@@ -24,16 +24,16 @@ const char* ToString(PrimitiveKind kind);
 
 /// An analytic, opaque, Lambertian object. Only the fields of its `kind` are meaningful.
 struct Primitive {
-  std::string name;                                    ///< e.g. "sphere_a"; free text.
+  std::string name;  ///< e.g. "sphere_a"; free text.
   PrimitiveKind kind = PrimitiveKind::kSphere;
   Eigen::Vector3d center = Eigen::Vector3d::Zero();    ///< mm. Sphere/box centre; plane point
                                                        ///< (centre of its square when finite).
   double radius = 0.0;                                 ///< sphere: mm, > 0.
   Eigen::Vector3d normal = -Eigen::Vector3d::UnitZ();  ///< plane: normal (any length > 0).
   double half_size = 0.0;  ///< plane: half side of a square extent, mm; 0 = infinite plane.
-  Eigen::Vector3d size = Eigen::Vector3d::Zero();      ///< box: edge lengths along its axes, mm.
+  Eigen::Vector3d size = Eigen::Vector3d::Zero();  ///< box: edge lengths along its axes, mm.
   Eigen::Matrix3d rotation = Eigen::Matrix3d::Identity();  ///< box: world_from_box rotation.
-  double albedo = 0.8;  ///< diffuse reflectance in [0, 1].
+  double albedo = 0.8;                                     ///< diffuse reflectance in [0, 1].
 
   /// Geometry finite and in range (radius > 0, |normal| > 0, size > 0, proper rotation,
   /// half_size >= 0, albedo in [0, 1]). On failure returns false and says why, naming the
@@ -103,19 +103,25 @@ void WriteSceneJson(const Scene& scene, const std::filesystem::path& path);
 std::vector<std::string> BuiltInSceneNames();
 
 /// A ready-made scene: 1280×1024 camera (f = 1500 px, mild distortion), 1280×800 projector
-/// (f = 1100 px, mild distortion), baseline 150 mm along x, ≈ 16-17° triangulation angle, objects
+/// (f = 1050 px, mild distortion), baseline 150 mm along x, ≈ 16-17° triangulation angle, objects
 /// at 400-600 mm. "demo": a sphere resting on a plane plus a ball bar; "sphere": one sphere;
 /// "plane": a tilted plane filling the view; "ball-bar": two spheres 200 mm apart joined by a
 /// thin rod. Throws InvalidArgumentError listing the names for an unknown name.
 Scene MakeBuiltInScene(const std::string& name);
 
+/// `scene` with its camera resampled to `width` pixels across the same field of view:
+/// scale s = width / camera.width, height = round(camera.height·s), fx, fy ×= s,
+/// c = (c + 0.5)·s - 0.5 (pixel centres at integers); distortion (normalized) unchanged.
+/// Throws InvalidArgumentError when width < 8 or the height would be < 8.
+Scene WithCameraWidth(const Scene& scene, int width);
+
 /// A ray hit: ray parameter, point, outward unit normal, index of the object hit.
 struct RayHit {
-  double t = 0.0;                                   ///< origin + t·direction = point.
-  Eigen::Vector3d point = Eigen::Vector3d::Zero();  ///< mm.
-  Eigen::Vector3d normal = Eigen::Vector3d::Zero(); ///< unit; plane: its normal as given
-                                                    ///< (normalized), sphere/box: outward.
-  int object = -1;                                  ///< index into the object list.
+  double t = 0.0;                                    ///< origin + t·direction = point.
+  Eigen::Vector3d point = Eigen::Vector3d::Zero();   ///< mm.
+  Eigen::Vector3d normal = Eigen::Vector3d::Zero();  ///< unit; plane: its normal as given
+                                                     ///< (normalized), sphere/box: outward.
+  int object = -1;                                   ///< index into the object list.
 };
 
 /// Nearest intersection of the ray origin + t·direction, t in (t_min, t_max), with one

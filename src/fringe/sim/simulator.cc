@@ -13,6 +13,7 @@
 #include <cstdio>
 #include <limits>
 #include <numbers>
+#include <sstream>
 
 namespace fringe {
 namespace {
@@ -22,8 +23,8 @@ constexpr double kNaNd = std::numeric_limits<double>::quiet_NaN();
 
 // ---- Counter-based Gaussian noise ---------------------------------------------------------
 //
-// Each (seed, image, row) owns a SplitMix64 stream whose start state is a hash of the three;
-// pixels 2j and 2j+1 of the row take the two Box–Muller normals of the stream's j-th output.
+// Each (seed, image, row) has a key hashed from the three; pixels 2j and 2j+1 of the row take
+// the two normals of Marsaglia's polar method fed by SplitMix64 hashes of (key, j, attempt).
 // So every pixel's noise is a pure function of (seed, image, row, column).
 
 constexpr uint64_t kGolden = 0x9e3779b97f4a7c15ULL;
@@ -39,15 +40,25 @@ inline uint64_t RowKey(uint64_t seed, int image_index, int row) {
                static_cast<uint64_t>(row));
 }
 
-// Two independent N(0, 1) from one 64-bit hash (32 bits per uniform; tails to 6.7 σ).
-inline void BoxMuller(uint64_t h, double* g0, double* g1) {
-  constexpr double kTwoPow32Inv = 1.0 / 4294967296.0;
-  const double u1 = (static_cast<double>(h >> 32) + 0.5) * kTwoPow32Inv;  // (0, 1)
-  const double u2 = static_cast<double>(h & 0xffffffffULL) * kTwoPow32Inv;
-  const double r = std::sqrt(-2.0 * std::log(u1));
-  const double a = 2.0 * std::numbers::pi * u2;
-  *g0 = r * std::cos(a);
-  *g1 = r * std::sin(a);
+// Two independent N(0, 1) for pair `pair` of a row stream (Marsaglia's polar method): the
+// k-th attempt draws (a, b) uniform in (-1, 1)² from the 64-bit hash of (stream, pair, k),
+// accepted when 0 < s = a² + b² < 1 (probability π/4), then g = (a, b)·sqrt(-2 ln s / s).
+// 32 bits per uniform; the attempt count depends only on the counter, not on scheduling.
+inline void PolarGaussianPair(uint64_t row_key, uint64_t pair, double* g0, double* g1) {
+  constexpr double kTwoPow31Inv = 1.0 / 2147483648.0;
+  const uint64_t pair_key = Mix64(row_key + (pair + 1) * kGolden);
+  for (uint64_t attempt = 0;; ++attempt) {
+    const uint64_t h = attempt == 0 ? pair_key : Mix64(pair_key + attempt * kGolden);
+    const double a = (static_cast<double>(h >> 32) + 0.5) * kTwoPow31Inv - 1.0;
+    const double b = (static_cast<double>(h & 0xffffffffULL) + 0.5) * kTwoPow31Inv - 1.0;
+    const double s = a * a + b * b;
+    if (s < 1.0 && s > 0.0) {
+      const double m = std::sqrt(-2.0 * std::log(s) / s);
+      *g0 = a * m;
+      *g1 = b * m;
+      return;
+    }
+  }
 }
 
 // Bounds of the projector's field in undistorted normalized coordinates, from its border
@@ -60,8 +71,10 @@ struct FieldBounds {
 };
 
 FieldBounds ProjectorField(const PinholeModel& projector, double margin) {
-  FieldBounds b{std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity(),
-                std::numeric_limits<double>::infinity(), -std::numeric_limits<double>::infinity()};
+  FieldBounds b{std::numeric_limits<double>::infinity(),
+                -std::numeric_limits<double>::infinity(),
+                std::numeric_limits<double>::infinity(),
+                -std::numeric_limits<double>::infinity()};
   const double w = projector.width - 0.5, h = projector.height - 0.5;
   constexpr int kSamples = 64;
   auto add = [&](double u, double v) {
@@ -120,7 +133,7 @@ void ShadeRows(const TracedScene& traced,
     double g[2] = {0.0, 0.0};
     for (int x = 0; x < width; ++x) {
       if (sigma > 0.0 && (x & 1) == 0) {
-        BoxMuller(Mix64(key + static_cast<uint64_t>(x / 2 + 1) * kGolden), &g[0], &g[1]);
+        PolarGaussianPair(key, static_cast<uint64_t>(x / 2), &g[0], &g[1]);
       }
       double value = ambient[x];
       if (projector[x] > 0.0f) {
@@ -138,17 +151,16 @@ void ShadeRows(const TracedScene& traced,
 }  // namespace
 
 bool SimulationOptions::IsValid(std::string* why) const {
+  std::ostringstream s;
   if (!(std::isfinite(shadow_epsilon_mm) && shadow_epsilon_mm > 0.0)) {
-    if (why) *why = "shadow_epsilon_mm: must be finite and > 0 (got " +
-                    std::to_string(shadow_epsilon_mm) + ")";
-    return false;
+    s << "shadow_epsilon_mm: must be finite and > 0 (got " << shadow_epsilon_mm << ")";
+  } else if (!(std::isfinite(projector_field_margin) && projector_field_margin >= 0.0)) {
+    s << "projector_field_margin: must be finite and >= 0 (got " << projector_field_margin << ")";
+  } else {
+    return true;
   }
-  if (!(std::isfinite(projector_field_margin) && projector_field_margin >= 0.0)) {
-    if (why) *why = "projector_field_margin: must be finite and >= 0 (got " +
-                    std::to_string(projector_field_margin) + ")";
-    return false;
-  }
-  return true;
+  if (why != nullptr) *why = s.str();
+  return false;
 }
 
 TracedScene TraceScene(const Scene& scene,
@@ -195,77 +207,80 @@ TracedScene TraceScene(const Scene& scene,
   const std::span<const Primitive> objects(scene.objects);
 
   Progress trace_progress(progress, "simulate: trace", height);
-  ParallelForRows(height, [&](int row_begin, int row_end) {
-    for (int y = row_begin; y < row_end; ++y) {
-      float* ambient_row = traced.ambient_dn.ptr<float>(y);
-      float* projector_row = traced.projector_dn.ptr<float>(y);
-      cv::Vec2d* uv_row = traced.projector_uv.ptr<cv::Vec2d>(y);
-      cv::Vec3f* xyz_row = truth.xyz.ptr<cv::Vec3f>(y);
-      uint8_t* lit_row = truth.lit_visible.ptr<uint8_t>(y);
-      uint16_t* id_row = truth.object_id.ptr<uint16_t>(y);
-      cv::Vec3f* normal_row = truth.normal.ptr<cv::Vec3f>(y);
-      float* modulation_row = truth.modulation.ptr<float>(y);
-      cv::Vec2f* truth_uv_row = truth.projector_uv.ptr<cv::Vec2f>(y);
-      for (int x = 0; x < width; ++x) {
-        ambient_row[x] = 0.0f;
-        projector_row[x] = 0.0f;
-        uv_row[x] = cv::Vec2d(kNaNd, kNaNd);
-        lit_row[x] = 0;
-        modulation_row[x] = 0.0f;
-        truth_uv_row[x] = cv::Vec2f(kNaN, kNaN);
+  ParallelForRows(
+      height,
+      [&](int row_begin, int row_end) {
+        for (int y = row_begin; y < row_end; ++y) {
+          float* ambient_row = traced.ambient_dn.ptr<float>(y);
+          float* projector_row = traced.projector_dn.ptr<float>(y);
+          cv::Vec2d* uv_row = traced.projector_uv.ptr<cv::Vec2d>(y);
+          cv::Vec3f* xyz_row = truth.xyz.ptr<cv::Vec3f>(y);
+          uint8_t* lit_row = truth.lit_visible.ptr<uint8_t>(y);
+          uint16_t* id_row = truth.object_id.ptr<uint16_t>(y);
+          cv::Vec3f* normal_row = truth.normal.ptr<cv::Vec3f>(y);
+          float* modulation_row = truth.modulation.ptr<float>(y);
+          cv::Vec2f* truth_uv_row = truth.projector_uv.ptr<cv::Vec2f>(y);
+          for (int x = 0; x < width; ++x) {
+            ambient_row[x] = 0.0f;
+            projector_row[x] = 0.0f;
+            uv_row[x] = cv::Vec2d(kNaNd, kNaNd);
+            lit_row[x] = 0;
+            modulation_row[x] = 0.0f;
+            truth_uv_row[x] = cv::Vec2f(kNaN, kNaN);
 
-        const Eigen::Vector3d ray = camera.Ray(Eigen::Vector2d(x, y));
-        RayHit hit;
-        if (!IntersectScene(objects,
-                            Eigen::Vector3d::Zero(),
-                            ray,
-                            0.0,
-                            std::numeric_limits<double>::infinity(),
-                            &hit)) {
-          xyz_row[x] = cv::Vec3f(kNaN, kNaN, kNaN);
-          normal_row[x] = cv::Vec3f(kNaN, kNaN, kNaN);
-          id_row[x] = 0;
-          continue;
-        }
-        const Primitive& object = scene.objects[hit.object];
-        Eigen::Vector3d n = hit.normal;
-        // Planes are two-sided thin sheets: the side the camera sees.
-        if (object.kind == PrimitiveKind::kPlane && n.dot(ray) > 0.0) n = -n;
-        const Eigen::Vector3d& X = hit.point;
-        xyz_row[x] = cv::Vec3f(X.x(), X.y(), X.z());
-        normal_row[x] = cv::Vec3f(n.x(), n.y(), n.z());
-        id_row[x] = static_cast<uint16_t>(hit.object + 1);
-        const double reflect = sensor.gain * object.albedo;
-        ambient_row[x] = static_cast<float>(reflect * light.ambient_dn);
+            const Eigen::Vector3d ray = camera.Ray(Eigen::Vector2d(x, y));
+            RayHit hit;
+            if (!IntersectScene(objects,
+                                Eigen::Vector3d::Zero(),
+                                ray,
+                                0.0,
+                                std::numeric_limits<double>::infinity(),
+                                &hit)) {
+              xyz_row[x] = cv::Vec3f(kNaN, kNaN, kNaN);
+              normal_row[x] = cv::Vec3f(kNaN, kNaN, kNaN);
+              id_row[x] = 0;
+              continue;
+            }
+            const Primitive& object = scene.objects[hit.object];
+            Eigen::Vector3d n = hit.normal;
+            // Planes are two-sided thin sheets: the side the camera sees.
+            if (object.kind == PrimitiveKind::kPlane && n.dot(ray) > 0.0) n = -n;
+            const Eigen::Vector3d& X = hit.point;
+            xyz_row[x] = cv::Vec3f(X.x(), X.y(), X.z());
+            normal_row[x] = cv::Vec3f(n.x(), n.y(), n.z());
+            id_row[x] = static_cast<uint16_t>(hit.object + 1);
+            const double reflect = sensor.gain * object.albedo;
+            ambient_row[x] = static_cast<float>(reflect * light.ambient_dn);
 
-        // Lit: the surface faces the camera and the projector, lies in the projector's frustum
-        // and nothing blocks the segment to the projector centre.
-        if (!(n.dot(ray) < 0.0)) continue;
-        const Eigen::Vector3d to_projector = projector_center - X;
-        const double distance = to_projector.norm();
-        const double cos_p = n.dot(to_projector) / distance;
-        if (!(cos_p > 0.0)) continue;
-        const Eigen::Vector3d Xp = calib.R * X + calib.T;
-        if (!(Xp.z() > 0.0)) continue;
-        if (!field.Contains(Xp.x() / Xp.z(), Xp.y() / Xp.z())) continue;
-        const Eigen::Vector2d uv = projector.Project(Xp);
-        if (!(uv.x() >= -0.5 && uv.x() <= u_max && uv.y() >= -0.5 && uv.y() <= v_max)) continue;
-        if (options.shadows) {
-          const double t_eps = options.shadow_epsilon_mm / distance;
-          if (AnyIntersection(objects, X, to_projector, t_eps, 1.0 - t_eps)) continue;
+            // Lit: the surface faces the camera and the projector, lies in the projector's frustum
+            // and nothing blocks the segment to the projector centre.
+            if (!(n.dot(ray) < 0.0)) continue;
+            const Eigen::Vector3d to_projector = projector_center - X;
+            const double distance = to_projector.norm();
+            const double cos_p = n.dot(to_projector) / distance;
+            if (!(cos_p > 0.0)) continue;
+            const Eigen::Vector3d Xp = calib.R * X + calib.T;
+            if (!(Xp.z() > 0.0)) continue;
+            if (!field.Contains(Xp.x() / Xp.z(), Xp.y() / Xp.z())) continue;
+            const Eigen::Vector2d uv = projector.Project(Xp);
+            if (!(uv.x() >= -0.5 && uv.x() <= u_max && uv.y() >= -0.5 && uv.y() <= v_max)) continue;
+            if (options.shadows) {
+              const double t_eps = options.shadow_epsilon_mm / distance;
+              if (AnyIntersection(objects, X, to_projector, t_eps, 1.0 - t_eps)) continue;
+            }
+            const double falloff =
+                light.inverse_square_falloff ? (d_ref / distance) * (d_ref / distance) : 1.0;
+            const double white = reflect * light.projector_dn * cos_p * falloff;
+            projector_row[x] = static_cast<float>(white);
+            uv_row[x] = cv::Vec2d(uv.x(), uv.y());
+            truth_uv_row[x] = cv::Vec2f(uv.x(), uv.y());
+            modulation_row[x] = static_cast<float>(0.5 * white * (1.0 - light.black_level));
+            lit_row[x] = 1;
+          }
         }
-        const double falloff =
-            light.inverse_square_falloff ? (d_ref / distance) * (d_ref / distance) : 1.0;
-        const double white = reflect * light.projector_dn * cos_p * falloff;
-        projector_row[x] = static_cast<float>(white);
-        uv_row[x] = cv::Vec2d(uv.x(), uv.y());
-        truth_uv_row[x] = cv::Vec2f(uv.x(), uv.y());
-        modulation_row[x] = static_cast<float>(0.5 * white * (1.0 - light.black_level));
-        lit_row[x] = 1;
-      }
-    }
-    trace_progress.Advance(row_end - row_begin);
-  }, /*min_rows=*/4);
+        trace_progress.Advance(row_end - row_begin);
+      },
+      /*min_rows=*/4);
   return traced;
 }
 

@@ -6,13 +6,13 @@
 // half a fringe period wide: the complementary Gray code of a `periods`-period sinusoid.
 #pragma once
 
+#include "fringe/unwrap/temporal.h"
+
 #include <opencv2/core.hpp>
 
 #include <cstdint>
 #include <span>
 #include <string>
-
-#include "fringe/unwrap/temporal.h"
 
 namespace fringe {
 

@@ -5,20 +5,23 @@
 // pixels moved by a multiple of 2π; a smooth surface is locally close to a plane, so such a
 // pixel stands out against its neighbours by that multiple.
 //
-// Test per valid pixel p, over the point-symmetric pairs (p+δ, p-δ) of a (2r+1)×(2r+1) window
-// where both members are valid: the second difference s = Φ(p+δ) + Φ(p-δ) - 2Φ(p) is free of
-// any local slope (exactly 0 on a plane, whatever its tilt) and equals -4π·c when p alone is
-// off by 2π·c. A pair votes for k = round(s/4π) and supports it when |s - 4πk| <= tolerance
-// (pairs holding another wrong pixel give s ≈ ±2π and support nothing). When at least
-// `min_agreement` of the pairs support one k != 0, p is moved by 2π·k.
+// Test per valid pixel p, over the point-symmetric pairs (n, m) = (p+δ, p-δ) of a (2r+1)×(2r+1)
+// window where both members are valid: with d_n = Φ(n) - Φ(p), d_m = Φ(m) - Φ(p), the pair
+// supports the correction Φ(p) += 2π·k when round(d_n/2π) = round(d_m/2π) = k and the second
+// difference s = d_n + d_m is within the tolerance of 4π·k. s is free of any local slope (0 on
+// a plane, whatever its tilt); a pixel alone off by -2π·k gives s = 4π·k, while pairs holding
+// another wrong pixel disagree (s ≈ ±2π) and support nothing. When at least `min_agreement`
+// of the usable pairs support one k != 0, p is moved by 2π·k.
 //
 // Why genuine surfaces survive: a straight height step is a half-plane, which holds at most
-// one member of a point-symmetric pair unless it holds p itself, so pairs across a step give
-// s = ±h (not ≈ 4πk for heights h with |h - 2π·j| > tolerance/2... and never a majority); at a
-// convex corner of a raised block both members may lie across (s = ±2h), which supports a
-// false k only for heights within tolerance/2 of a multiple of 2π. Slopes of any steepness
-// cancel in s; only curvature (s ≈ δᵀ·Hessian·δ) and noise (σ_s = sqrt(6)·σ_Φ) count against
-// the tolerance. Errors closer than r pixels to a genuine step are usually left unrepaired.
+// one member of a point-symmetric pair unless it holds p itself, so a pair across a step has
+// members that round differently (for heights h > π) or s = ±h (h < π): it never supports a
+// k != 0. At a convex corner, or on a feature thinner than the window, both members may lie
+// across (s = 2h): that supports a false k only for heights within tolerance/2 of a multiple
+// of 2π. Slopes cancel in s; they only have to keep |d| < π over the window (about
+// π/(r·sqrt(2)) rad/pixel along a diagonal, π/r along an axis). Curvature (s ≈ δᵀ·Hessian·δ)
+// and noise (σ_s = sqrt(6)·σ_Φ) count against the tolerance. Errors closer than r pixels to a
+// genuine step are usually left unrepaired.
 //
 // Passes are double-buffered (every decision of a pass reads the map as the pass found it),
 // so the result does not depend on the thread count. Only pixels whose window changed are
@@ -61,9 +64,12 @@ struct OrderConsistencyOptions {
 
 /// What RepairFringeOrders did.
 struct OrderConsistencySummary {
-  long pixels_changed = 0;      ///< order corrections applied (a pixel moved in two passes counts twice).
-  long pixels_invalidated = 0;  ///< pixels set invalid: inconsistent, or valid with a non-finite phase.
-  int iterations = 0;           ///< repair passes run (the last one changed nothing unless capped).
+  /// Order corrections applied (a pixel moved in two passes counts twice).
+  long pixels_changed = 0;
+  /// Pixels set invalid: inconsistent ones, and valid ones with a non-finite phase.
+  long pixels_invalidated = 0;
+  /// Repair passes run (the last one changed nothing unless max_iterations capped them).
+  int iterations = 0;
 };
 
 /// Repairs isolated fringe-order errors of an absolute phase map in place (see the file

@@ -23,18 +23,25 @@ namespace fringe {
 
 /// One frequency of a temporal set: wrapped phase of a `periods`-period sinusoid.
 struct WrappedLevel {
-  cv::Mat_<float> phase;    ///< H×W, radians in (-π, π] (values outside are re-wrapped); NaN where invalid.
-  cv::Mat_<uint8_t> valid;  ///< H×W, 1 = usable; may be empty: then every finite phase is valid.
-  double periods = 1.0;     ///< periods across the projector extent; > 0, any real value.
+  /// H×W, radians in (-π, π] (values outside are re-wrapped); NaN where invalid.
+  cv::Mat_<float> phase;
+  /// H×W, 1 = usable; may be empty: then every finite phase is valid.
+  cv::Mat_<uint8_t> valid;
+  /// Periods across the projector extent; > 0, any real value.
+  double periods = 1.0;
 };
 
 /// Absolute phase of the finest level of a temporal set.
 struct UnwrappedPhase {
-  cv::Mat_<float> phase;         ///< H×W, absolute phase Φ of the finest level, radians; NaN where invalid.
-  cv::Mat_<uint8_t> valid;       ///< H×W, 1 = usable.
-  double periods = 1.0;          ///< periods of the finest level (u = Φ·W_p/(2π·periods)).
-  cv::Mat_<float> order_margin;  ///< H×W, distance of the worst rounding decision from the
-                                 ///< nearest .5 (0..0.5; small = unreliable); NaN where invalid.
+  /// H×W, absolute phase Φ of the finest level, radians; NaN where invalid.
+  cv::Mat_<float> phase;
+  /// H×W, 1 = usable.
+  cv::Mat_<uint8_t> valid;
+  /// Periods of the finest level (u = Φ·W_p/(2π·periods)).
+  double periods = 1.0;
+  /// H×W, per pixel the distance of the worst rounding decision from the nearest .5 (0..0.5;
+  /// small = unreliable); NaN where invalid.
+  cv::Mat_<float> order_margin;
 };
 
 /// Options of UnwrapHierarchical.

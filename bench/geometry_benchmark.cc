@@ -1,0 +1,314 @@
+// Triangulation kernels at 1280×1024 on the real calibration of slmaster-mono (projector
+// k3 = 3.46) and on a synthetic scanner; items/s = camera pixels/s. Accuracy (max error against
+// the true surface, mm) is reported next to the runtime. The peer is the naive per-pixel
+// solve: Newton iterations on the full projection model along the precomputed camera ray.
+//
+//   geometry_benchmark --benchmark_counters_tabular=true
+#include "fringe/core/parallel.h"
+#include "fringe/geometry/distortion.h"
+#include "fringe/geometry/triangulation.h"
+
+#include <Eigen/Geometry>
+#include <benchmark/benchmark.h>
+#include <tbb/global_control.h>
+
+#include <cmath>
+#include <limits>
+#include <memory>
+#include <vector>
+
+namespace fringe {
+namespace {
+
+constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+
+// Inline copy of /work/shared/data/slmaster-mono/calibration.json.
+Calibration RealCalibration() {
+  Calibration c;
+  c.camera.width = 1280;
+  c.camera.height = 1024;
+  c.camera.K << 1754.1123627841946, 0.0, 645.384741542759, 0.0, 1752.9027557721547,
+      529.4902280989559, 0.0, 0.0, 1.0;
+  c.camera.dist = {-0.07116843005138582,
+                   -0.18504732992084422,
+                   0.00023178169769376712,
+                   0.0005540765476375295,
+                   1.8431788041215542};
+  c.projector.width = 1920;
+  c.projector.height = 1024;
+  c.projector.K << 2496.6331464214777, 0.0, 990.3216733040263, 0.0, 2495.8149904072193,
+      547.0095947242822, 0.0, 0.0, 1.0;
+  c.projector.dist = {-0.04249638620994965,
+                      -0.6599269678957869,
+                      -0.0006887353112717599,
+                      0.0010583521629718045,
+                      3.456627454290788};
+  c.R << 0.9959240612880754, -0.009630228571037727, 0.08968011398930867, 0.010052906594322801,
+      0.9999403825610722, -0.0042626743509623565, -0.08963371696226621, 0.005146845760861684,
+      0.9959614986344815;
+  c.T << -108.18012009065924, -5.156730311323322, -15.731733622707548;
+  return c;
+}
+
+// Camera 1280×1024 f = 1400, projector 1280×800 f = 1600, 150 mm baseline, 15° about y.
+Calibration SyntheticCalibration() {
+  Calibration c;
+  c.camera.width = 1280;
+  c.camera.height = 1024;
+  c.camera.K << 1400.0, 0.0, 641.3, 0.0, 1400.5, 509.8, 0.0, 0.0, 1.0;
+  c.camera.dist = {-0.28, 0.14, 1.2e-3, -9e-4, -0.05};
+  c.projector.width = 1280;
+  c.projector.height = 800;
+  c.projector.K << 1600.0, 0.0, 637.2, 0.0, 1601.0, 402.5, 0.0, 0.0, 1.0;
+  c.projector.dist = {0.16, -0.32, -1.1e-3, 8e-4, 0.45};
+  const Eigen::Matrix3d cam_from_proj =
+      Eigen::AngleAxisd(-15.0 * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
+  c.R = cam_from_proj.transpose();
+  c.T = -c.R * Eigen::Vector3d(150.0, 3.0, -5.0);
+  return c;
+}
+
+// A tilted plane through (0, 0, 450 mm) seen by the camera: exact rays, true points and the
+// projector column each pixel sees (float, NaN off the projector).
+struct Scene {
+  Calibration calibration;
+  cv::Mat_<cv::Vec3d> rays;
+  cv::Mat_<cv::Vec3d> truth;
+  cv::Mat_<float> column;
+};
+
+const Scene& GetScene(bool real) {
+  static std::unique_ptr<Scene> scenes[2];
+  std::unique_ptr<Scene>& scene = scenes[real ? 1 : 0];
+  if (scene) return *scene;
+  scene = std::make_unique<Scene>();
+  Scene& s = *scene;
+  s.calibration = real ? RealCalibration() : SyntheticCalibration();
+  const Calibration& c = s.calibration;
+  const int h = c.camera.height, w = c.camera.width;
+  s.rays.create(h, w);
+  s.truth.create(h, w);
+  s.column.create(h, w);
+  const Eigen::Vector3d n = Eigen::Vector3d(0.2, -0.15, -1.0).normalized();
+  const double d = n.dot(Eigen::Vector3d(0, 0, 450.0));
+  ParallelForRows(h, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y)
+      for (int x = 0; x < w; ++x) {
+        const Eigen::Vector3d r = c.camera.Ray({double(x), double(y)});
+        const Eigen::Vector3d p = d / n.dot(r) * r;
+        const Eigen::Vector3d pp = c.R * p + c.T;
+        const Eigen::Vector2d q = c.projector.Project(pp);
+        const bool inside = r.allFinite() && pp(2) > 0 && q(0) >= -0.5 &&
+                            q(0) <= c.projector.width - 0.5 && q(1) >= -0.5 &&
+                            q(1) <= c.projector.height - 0.5;
+        s.rays(y, x) = cv::Vec3d(r(0), r(1), r(2));
+        s.truth(y, x) = cv::Vec3d(p(0), p(1), p(2));
+        s.column(y, x) =
+            inside ? static_cast<float>(q(0)) : std::numeric_limits<float>::quiet_NaN();
+      }
+  });
+  return s;
+}
+
+// Max |xyz - truth| over valid pixels (mm), and the fraction of input pixels made valid.
+void ReportAccuracy(benchmark::State& state,
+                    const Scene& s,
+                    const cv::Mat_<cv::Vec3f>& xyz,
+                    const cv::Mat_<uint8_t>& valid) {
+  double max_error = 0;
+  long inputs = 0, valid_count = 0;
+  for (int y = 0; y < xyz.rows; ++y)
+    for (int x = 0; x < xyz.cols; ++x) {
+      inputs += std::isfinite(s.column(y, x));
+      if (!valid(y, x)) continue;
+      ++valid_count;
+      const cv::Vec3d e = cv::Vec3d(xyz(y, x)) - s.truth(y, x);
+      max_error = std::max(max_error, cv::norm(e));
+    }
+  state.counters["max_err_mm"] = max_error;
+  state.counters["complete"] = double(valid_count) / std::max(1L, inputs);
+}
+
+// Arguments: real (1) or synthetic (0) calibration, threads.
+void BM_TriangulatorConstruction(benchmark::State& state) {
+  const Scene& s = GetScene(state.range(0) != 0);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(1));
+  for (auto _ : state) {
+    Triangulator tri(s.calibration, ProjectorCoordinate::kColumn);
+    benchmark::DoNotOptimize(tri.summary().polynomial_pixels);
+  }
+  state.SetItemsProcessed(state.iterations() * s.rays.total());
+}
+
+// Arguments: real/synthetic, threads, polynomial degree, Newton step (1) or pure polynomial.
+void BM_Triangulate(benchmark::State& state) {
+  const Scene& s = GetScene(state.range(0) != 0);
+  TriangulatorOptions options;
+  options.polynomial_degree = static_cast<int>(state.range(2));
+  options.newton_step = state.range(3) != 0;
+  const Triangulator tri(s.calibration, ProjectorCoordinate::kColumn, options);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(1));
+  cv::Mat_<cv::Vec3f> xyz(s.column.size());
+  cv::Mat_<uint8_t> valid(s.column.size());
+  for (auto _ : state) {
+    tri.Triangulate(s.column, cv::Mat_<uint8_t>(), &xyz, &valid);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * s.column.total());
+  state.counters["table_MB"] = tri.summary().table_bytes / 1e6;
+  state.counters["newton_px"] = double(tri.summary().newton_pixels);
+  ReportAccuracy(state, s, xyz, valid);
+}
+
+// The naive peer: per pixel and per frame, Newton on z along the (precomputed) camera ray with
+// the full projector model and its analytic Jacobian, from z = 500 mm to |du| < 1e-6 px.
+void BM_NaiveNewton(benchmark::State& state) {
+  const Scene& s = GetScene(state.range(0) != 0);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(1));
+  const Calibration& c = s.calibration;
+  const internal::Distortion dist(c.projector.dist);
+  cv::Mat_<cv::Vec3f> xyz(s.column.size());
+  cv::Mat_<uint8_t> valid(s.column.size());
+  for (auto _ : state) {
+    ParallelForRows(s.column.rows, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y)
+        for (int x = 0; x < s.column.cols; ++x) {
+          const double u = s.column(y, x);
+          const Eigen::Vector3d r(s.rays(y, x)[0], s.rays(y, x)[1], s.rays(y, x)[2]);
+          const Eigen::Vector3d a = c.R * r;
+          double z = 500.0;
+          bool ok = std::isfinite(u);
+          for (int i = 0; ok && i < 30; ++i) {
+            const Eigen::Vector3d p = z * a + c.T;
+            const double iz = 1.0 / p(2);
+            Eigen::Matrix2d j;
+            const Eigen::Vector2d d = dist.Apply(p(0) * iz, p(1) * iz, &j);
+            const double f =
+                c.projector.K(0, 0) * d(0) + c.projector.K(0, 1) * d(1) + c.projector.K(0, 2) - u;
+            const Eigen::Vector2d dn((a(0) - p(0) * iz * a(2)) * iz,
+                                     (a(1) - p(1) * iz * a(2)) * iz);
+            const Eigen::Vector2d dd = j * dn;
+            const double df = c.projector.K(0, 0) * dd(0) + c.projector.K(0, 1) * dd(1);
+            z -= f / df;
+            if (std::abs(f) < 1e-6) break;
+            if (!std::isfinite(z)) ok = false;
+          }
+          ok = ok && z >= 1.0 && z <= 1e5;
+          const double zz = ok ? z : kNaN;
+          xyz(y, x) = cv::Vec3f(float(zz * r(0)), float(zz * r(1)), float(zz));
+          valid(y, x) = ok;
+        }
+    });
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * s.column.total());
+  ReportAccuracy(state, s, xyz, valid);
+}
+
+// The memory-traffic floor of Triangulate: streams the same bytes (10 float planes of the
+// default table and the input in, xyz and validity out) with one add per value.
+void BM_StreamFloor(benchmark::State& state) {
+  const Scene& s = GetScene(true);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(0));
+  constexpr int kPlanes = 10;
+  const int h = s.column.rows, w = s.column.cols;
+  std::vector<float> table(size_t(kPlanes) * h * w, 1.0f);
+  cv::Mat_<cv::Vec3f> xyz(h, w);
+  cv::Mat_<uint8_t> valid(h, w);
+  for (auto _ : state) {
+    ParallelForRows(h, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) {
+        const float* in = s.column.ptr<float>(y);
+        float* out = reinterpret_cast<float*>(xyz.ptr<cv::Vec3f>(y));
+        uint8_t* v = valid.ptr<uint8_t>(y);
+        const float* planes[kPlanes];
+        for (int k = 0; k < kPlanes; ++k) planes[k] = table.data() + (size_t(k) * h + y) * w;
+        for (int x = 0; x < w; ++x) {
+          float sum = in[x];
+          for (int k = 0; k < kPlanes; ++k) sum += planes[k][x];
+          out[3 * x] = sum;
+          out[3 * x + 1] = sum;
+          out[3 * x + 2] = sum;
+          v[x] = sum > 0;
+        }
+      }
+    });
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * s.column.total());
+  state.SetBytesProcessed(state.iterations() * s.column.total() * (4 * kPlanes + 4 + 12 + 1));
+}
+
+// The slow path with both coordinates (iterative undistortion of both rays per pixel).
+void BM_TriangulateColumnRow(benchmark::State& state) {
+  const Scene& s = GetScene(true);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(0));
+  const Calibration& c = s.calibration;
+  cv::Mat_<float> v(s.column.size());
+  for (int y = 0; y < v.rows; ++y)
+    for (int x = 0; x < v.cols; ++x) {
+      const cv::Vec3d p = s.truth(y, x);
+      v(y, x) = float(c.projector.Project(c.R * Eigen::Vector3d(p[0], p[1], p[2]) + c.T)(1));
+    }
+  cv::Mat_<cv::Vec3f> xyz;
+  cv::Mat_<uint8_t> valid;
+  for (auto _ : state) {
+    TriangulateColumnRow(c, s.column, v, cv::Mat_<uint8_t>(), &xyz, &valid);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * s.column.total());
+  ReportAccuracy(state, s, xyz, valid);
+}
+
+void BM_ComputeMapNormals(benchmark::State& state) {
+  const Scene& s = GetScene(true);
+  tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(0));
+  cv::Mat_<cv::Vec3f> xyz;
+  s.truth.convertTo(xyz, CV_32FC3);
+  for (auto _ : state) benchmark::DoNotOptimize(ComputeMapNormals(xyz).data);
+  state.SetItemsProcessed(state.iterations() * xyz.total());
+}
+
+BENCHMARK(BM_TriangulatorConstruction)
+    ->ArgNames({"real", "threads"})
+    ->Args({1, 2})
+    ->Args({0, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_Triangulate)
+    ->ArgNames({"real", "threads", "degree", "step"})
+    ->Args({1, 1, 5, 1})
+    ->Args({1, 2, 5, 1})
+    ->Args({1, 2, 14, 0})
+    ->Args({0, 2, 5, 1})
+    ->Args({0, 2, 12, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_NaiveNewton)
+    ->ArgNames({"real", "threads"})
+    ->Args({1, 1})
+    ->Args({1, 2})
+    ->Args({0, 2})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_StreamFloor)
+    ->ArgName("threads")
+    ->Arg(1)
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_TriangulateColumnRow)
+    ->ArgName("threads")
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+BENCHMARK(BM_ComputeMapNormals)
+    ->ArgName("threads")
+    ->Arg(2)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+}  // namespace
+}  // namespace fringe
+
+BENCHMARK_MAIN();

@@ -1,0 +1,314 @@
+#include "fringe/io/calibration_io.h"
+
+#include "fringe/core/error.h"
+#include "fringe/core/test_util.h"
+
+#include <Eigen/Geometry>
+#include <nlohmann/json.hpp>
+
+#include <fstream>
+#include <iterator>
+
+namespace fringe {
+namespace {
+
+using nlohmann::json;
+
+// A plausible camera + projector pair (values like the slmaster-mono calibration).
+Calibration MakeCalibration() {
+  Calibration c;
+  c.camera.width = 1280;
+  c.camera.height = 1024;
+  c.camera.K << 1754.1123627841946, 0.25, 645.384741542759,  //
+      0, 1752.9027557721547, 529.4902280989559,              //
+      0, 0, 1;
+  c.camera.dist = {-0.07116843005138582,
+                   -0.18504732992084422,
+                   0.00023178169769376712,
+                   0.0005540765476375295,
+                   1.8431788041215542};
+  c.projector.width = 1920;
+  c.projector.height = 1080;
+  c.projector.K << 2496.6331464214777, 0, 990.3216733040263,  //
+      0, 2495.8149904072193, 547.0095947242822,               //
+      0, 0, 1;
+  c.projector.dist = {-0.04, -0.66, -0.0007, 0.001, 3.45, 0.01, -0.02, 0.03};
+  c.R = Eigen::AngleAxisd(0.0898, Eigen::Vector3d(0.05, 1.0, 0.1).normalized()).toRotationMatrix();
+  c.T = Eigen::Vector3d(-108.18012009065924, -5.156730311323322, -15.731733622707548);
+  return c;
+}
+
+std::string ReadText(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string((std::istreambuf_iterator<char>(in)), std::istreambuf_iterator<char>());
+}
+
+void WriteText(const std::filesystem::path& path, const std::string& text) {
+  std::ofstream(path, std::ios::binary) << text;
+}
+
+// A valid calibration.json as JSON, for tests to break one key at a time.
+json ValidJson(const std::filesystem::path& dir) {
+  const auto path = dir / "valid.json";
+  WriteCalibration(MakeCalibration(), path);
+  return json::parse(ReadText(path));
+}
+
+void ExpectSameDevice(const PinholeModel& a, const PinholeModel& b) {
+  EXPECT_EQ(a.width, b.width);
+  EXPECT_EQ(a.height, b.height);
+  EXPECT_EQ(a.K, b.K);  // exact: JSON numbers are written with round-trip precision
+  EXPECT_EQ(a.dist, b.dist);
+}
+
+TEST(CalibrationIoTest, RoundTripsExactly) {
+  const auto dir = testing::TempDir();
+  const Calibration c = MakeCalibration();
+  WriteCalibration(c, dir / "calibration.json");
+  const Calibration back = ReadCalibration(dir / "calibration.json");
+  ExpectSameDevice(back.camera, c.camera);
+  ExpectSameDevice(back.projector, c.projector);
+  EXPECT_EQ(back.R, c.R);
+  EXPECT_EQ(back.T, c.T);
+  const std::string text = ReadText(dir / "calibration.json");
+  EXPECT_NE(text.find("\"format\": \"fringe-calibration/1\""), std::string::npos);
+  EXPECT_NE(text.find("\"units\": \"mm\""), std::string::npos);
+}
+
+TEST(CalibrationIoTest, EveryLegalDistortionCountRoundTrips) {
+  const auto dir = testing::TempDir();
+  for (int count : {0, 4, 5, 8, 12, 14}) {
+    Calibration c = MakeCalibration();
+    c.projector.dist.assign(count, 0.0);
+    for (int i = 0; i < count; ++i) c.projector.dist[i] = 0.001 * (i + 1);
+    WriteCalibration(c, dir / "calibration.json");
+    EXPECT_EQ(ReadCalibration(dir / "calibration.json").projector.dist, c.projector.dist)
+        << count << " terms";
+  }
+}
+
+TEST(CalibrationIoTest, ReadsTheRealCalibration) {
+  const auto path = testing::SharedDataDir() / "slmaster-mono" / "calibration.json";
+  ASSERT_TRUE(std::filesystem::exists(path))
+      << path << " is missing: the shared captures must sit beside the repository (see README)";
+  const Calibration c = ReadCalibration(path);
+  EXPECT_EQ(c.camera.width, 1280);
+  EXPECT_EQ(c.camera.height, 1024);
+  EXPECT_EQ(c.projector.width, 1920);
+  EXPECT_EQ(c.projector.height, 1024);
+  EXPECT_EQ(c.camera.K(0, 0), 1754.1123627841946);
+  EXPECT_EQ(c.camera.dist.size(), 5u);
+  EXPECT_EQ(c.T(0), -108.18012009065924);
+  EXPECT_NEAR(c.R.determinant(), 1.0, 1e-12);  // a rotation printed with 16 digits
+}
+
+TEST(CalibrationIoTest, IgnoresUnknownKeysAndAcceptsLaterMinorVersions) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["format"] = "fringe-calibration/1.3";
+  j["comment"] = "added by a later version";
+  j["camera"]["serial"] = "A123";
+  j["model"] = "pinhole";
+  WriteText(dir / "calibration.json", j.dump());
+  EXPECT_EQ(ReadCalibration(dir / "calibration.json").camera.width, 1280);
+}
+
+TEST(CalibrationIoTest, EmbeddedObjectsAreNamedByTheirContext) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  const Calibration c = CalibrationFromJson(j, "scene.json: calibration");
+  EXPECT_EQ(c.T, MakeCalibration().T);
+  EXPECT_EQ(CalibrationToJson(c).dump(), CalibrationToJson(MakeCalibration()).dump());
+  j["camera"]["K"][0][0] = -5;
+  EXPECT_THROW_MSG(CalibrationFromJson(j, "scene.json: calibration"),
+                   FormatError,
+                   "scene.json: calibration.camera.K[0][0]: focal length must be finite and > 0 "
+                   "(got -5)");
+}
+
+TEST(CalibrationIoTest, MissingFileIsAnIoError) {
+  const auto dir = testing::TempDir();
+  EXPECT_THROW_MSG(
+      ReadCalibration(dir / "calibration.json"), IoError, "calibration.json: does not exist");
+}
+
+TEST(CalibrationIoTest, SyntaxErrorNamesFileAndPosition) {
+  const auto dir = testing::TempDir();
+  WriteText(dir / "calibration.json",
+            "{\n \"format\": \"fringe-calibration/1\",\n \"units\" \"mm\"\n}");
+  EXPECT_THROW_MSG(ReadCalibration(dir / "calibration.json"),
+                   FormatError,
+                   "calibration.json: invalid JSON (byte ");
+  EXPECT_THROW_MSG(ReadCalibration(dir / "calibration.json"), FormatError, "line 3, column");
+}
+
+// Writes `j` as calibration.json in `dir` and expects ReadCalibration to throw FormatError
+// containing `message`.
+void ExpectBad(const std::filesystem::path& dir,
+               const std::string& text,
+               const std::string& message) {
+  WriteText(dir / "calibration.json", text);
+  EXPECT_THROW_MSG(ReadCalibration(dir / "calibration.json"), FormatError, message);
+}
+
+TEST(CalibrationIoTest, WrongFormatOrUnitsOrModel) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["format"] = "fringe-calibration/2";
+  ExpectBad(dir,
+            j.dump(),
+            "calibration.json: format: expected \"fringe-calibration/1\" (got "
+            "\"fringe-calibration/2\")");
+  j = ValidJson(dir);
+  j["units"] = "m";
+  ExpectBad(dir, j.dump(), "calibration.json: units: unsupported units \"m\" (expected \"mm\"");
+  j = ValidJson(dir);
+  j["model"] = "telecentric";
+  ExpectBad(dir, j.dump(), "calibration.json: model: unsupported model \"telecentric\"");
+  ExpectBad(dir, "[1, 2, 3]", "calibration.json: expected an object (got array of 3)");
+}
+
+TEST(CalibrationIoTest, MissingKeysAndWrongTypesAreNamed) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["camera"].erase("K");
+  ExpectBad(dir, j.dump(), "calibration.json: camera.K: missing required key");
+  j = ValidJson(dir);
+  j.erase("units");
+  ExpectBad(dir, j.dump(), "calibration.json: units: missing required key");
+  j = ValidJson(dir);
+  j["camera"]["width"] = "1280";
+  ExpectBad(
+      dir, j.dump(), "calibration.json: camera.width: expected an integer (got string \"1280\")");
+  j = ValidJson(dir);
+  j["camera"]["height"] = 0;
+  ExpectBad(dir, j.dump(), "calibration.json: camera.height: must be a positive number of pixels");
+  j = ValidJson(dir);
+  j["T"] = json::array({1, 2});
+  ExpectBad(dir, j.dump(), "calibration.json: T: expected an array of 3 (got 2 entries)");
+  j = ValidJson(dir);
+  j["projector"]["K"][0] = json::array({2496.0, 0.0});
+  ExpectBad(dir, j.dump(), "calibration.json: projector.K[0]: expected an array of 3");
+}
+
+TEST(CalibrationIoTest, BadFocalLengthsAreNamed) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["camera"]["K"][0][0] = -5;
+  ExpectBad(dir,
+            j.dump(),
+            "calibration.json: camera.K[0][0]: focal length must be finite and > 0 (got -5)");
+  j = ValidJson(dir);
+  j["projector"]["K"][1][1] = 0;
+  ExpectBad(dir,
+            j.dump(),
+            "calibration.json: projector.K[1][1]: focal length must be finite and > 0 (got 0)");
+  j = ValidJson(dir);
+  j["camera"]["K"][0][0] = nullptr;  // what nlohmann::json writes for NaN
+  ExpectBad(dir,
+            j.dump(),
+            "calibration.json: camera.K[0][0]: focal length must be finite and > 0 (got null)");
+
+  // NaN and Infinity are not JSON, but Python's json module writes them: still named.
+  j = ValidJson(dir);
+  j["camera"]["K"][0][0] = 123456.5;
+  std::string text = j.dump();
+  const auto at = text.find("123456.5");
+  ExpectBad(dir,
+            std::string(text).replace(at, 8, "NaN"),
+            "calibration.json: camera.K[0][0]: focal length must be finite and > 0 (got NaN)");
+  ExpectBad(dir,
+            std::string(text).replace(at, 8, "Infinity"),
+            "calibration.json: camera.K[0][0]: focal length must be finite and > 0 (got inf)");
+  ExpectBad(dir,
+            std::string(text).replace(at, 8, "-Infinity"),
+            "calibration.json: camera.K[0][0]: focal length must be finite and > 0 (got -inf)");
+  ExpectBad(dir,
+            std::string(text).replace(at, 8, "1e999"),
+            "calibration.json: camera.K[0][0]: focal length must be finite and > 0 (got inf)");
+}
+
+TEST(CalibrationIoTest, NonFiniteEntriesElsewhereAreNamed) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["camera"]["dist"][1] = 123456.5;
+  std::string text = j.dump();
+  ExpectBad(dir,
+            text.replace(text.find("123456.5"), 8, "NaN"),
+            "calibration.json: camera.dist[1]: must be finite (got NaN)");
+  j = ValidJson(dir);
+  j["T"][2] = 123456.5;
+  text = j.dump();
+  ExpectBad(dir,
+            text.replace(text.find("123456.5"), 8, "-Infinity"),
+            "calibration.json: T[2]: must be finite (got -inf)");
+  // A NaN-looking word inside a string is left alone.
+  j = ValidJson(dir);
+  j["note"] = "NaN Infinity 1e999";
+  WriteText(dir / "calibration.json", j.dump());
+  EXPECT_EQ(ReadCalibration(dir / "calibration.json").camera.width, 1280);
+}
+
+TEST(CalibrationIoTest, IntrinsicsMustBeUpperTriangularWithUnitCorner) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["camera"]["K"][2] = json::array({0, 0, 2});
+  ExpectBad(dir, j.dump(), "calibration.json: camera.K[2]: must be [0, 0, 1] (got [0, 0, 2])");
+  j = ValidJson(dir);
+  j["camera"]["K"][1][0] = 0.5;
+  ExpectBad(dir, j.dump(), "calibration.json: camera.K[1][0]: must be 0 (got 0.5)");
+}
+
+TEST(CalibrationIoTest, WrongDistortionCountIsNamed) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["projector"]["dist"] = json::array({0.1, 0.2, 0.3, 0.4, 0.5, 0.6});
+  ExpectBad(
+      dir, j.dump(), "calibration.json: projector.dist: 6 terms (expected 0, 4, 5, 8, 12 or 14)");
+  j["projector"]["dist"] = json::array({0.1});
+  ExpectBad(
+      dir, j.dump(), "calibration.json: projector.dist: 1 terms (expected 0, 4, 5, 8, 12 or 14)");
+}
+
+TEST(CalibrationIoTest, ModelRulesAreNamedWithTheDevice) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  std::vector<double> dist(14, 0.0);
+  dist[12] = 2.0;  // a tilt angle beyond pi/2
+  j["projector"]["dist"] = dist;
+  ExpectBad(dir, j.dump(), "calibration.json: projector: dist[12..13]");
+}
+
+TEST(CalibrationIoTest, RotationMustBeProper) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["R"] = json::parse("[[1, 0, 0], [0, 1, 0], [0, 0, 0]]");  // singular
+  ExpectBad(dir, j.dump(), "calibration.json: R: not a rotation (|R^T R - I| = 1,");
+  j["R"] = json::parse("[[1.2, 0, 0], [0, 1, 0], [0, 0, 1]]");  // scaled: |R^T R - I| = 0.44
+  ExpectBad(dir, j.dump(), "calibration.json: R: not a rotation (|R^T R - I| = 0.44");
+  j["R"] = json::parse("[[1, 0, 0], [0, 1, 0], [0, 0, -1]]");  // a reflection
+  ExpectBad(dir, j.dump(), "calibration.json: R: not a rotation (det R = -1: a reflection");
+}
+
+TEST(CalibrationIoTest, ZeroBaselineIsRejected) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["T"] = json::array({0, 0, 0});
+  ExpectBad(dir, j.dump(), "calibration.json: T: zero baseline");
+}
+
+TEST(CalibrationIoTest, WritingAnInvalidCalibrationThrows) {
+  const auto dir = testing::TempDir();
+  Calibration c = MakeCalibration();
+  c.camera.K(0, 0) = -5;
+  EXPECT_THROW_MSG(WriteCalibration(c, dir / "calibration.json"),
+                   InvalidArgumentError,
+                   "refusing to write an invalid calibration");
+  EXPECT_FALSE(std::filesystem::exists(dir / "calibration.json"));
+  EXPECT_THROW_MSG(WriteCalibration(MakeCalibration(), dir / "no_such_folder" / "c.json"),
+                   IoError,
+                   "cannot open for writing");
+}
+
+}  // namespace
+}  // namespace fringe

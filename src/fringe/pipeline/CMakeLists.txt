@@ -1,0 +1,7 @@
+fringe_add_module(NAME pipeline
+  SOURCES scan_plan.cc reconstruct.cc jobs.cc
+  PUBLIC_DEPS fringe::phase fringe::unwrap fringe::geometry fringe::io fringe::sim fringe::eval
+              nlohmann_json::nlohmann_json
+  PRIVATE_DEPS opencv_imgcodecs)
+fringe_add_test(pipeline scan_plan_test)
+fringe_add_test(pipeline reconstruct_test)

@@ -1,0 +1,182 @@
+#include "fringe/unwrap/temporal.h"
+
+#include "fringe/core/error.h"
+#include "fringe/core/parallel.h"
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <numeric>
+#include <sstream>
+#include <vector>
+
+namespace fringe {
+namespace {
+
+constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
+constexpr float kInvTwoPi = static_cast<float>(0.5 / std::numbers::pi);
+constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
+
+bool Fail(std::string* why, const std::string& message) {
+  if (why != nullptr) *why = message;
+  return false;
+}
+
+// Coarsest level of one row: Φ_0 = φ_0 mod 2π into [cut_low, cut_low + 2π); margin 0.5.
+// `valid` may be null (finite phases are valid).
+void CoarseRow(const float* __restrict phi,
+               const uint8_t* __restrict valid,
+               float cut_low,
+               int n,
+               float* __restrict phi_out,
+               float* __restrict margin,
+               uint8_t* __restrict ok) {
+  for (int x = 0; x < n; ++x) {
+    const float p = phi[x];
+    phi_out[x] = p - kTwoPi * std::floor((p - cut_low) * kInvTwoPi);
+    margin[x] = 0.5f;
+  }
+  if (valid == nullptr) {
+    for (int x = 0; x < n; ++x) ok[x] = std::fabs(phi[x]) < 3.0e38f ? 1 : 0;
+  } else {
+    for (int x = 0; x < n; ++x) ok[x] = valid[x] != 0 ? 1 : 0;
+  }
+}
+
+// One finer level of one row: k = round((Φ_prev·ratio - φ)/2π), Φ = φ + 2πk.
+void FineRow(const float* __restrict phi,
+             const uint8_t* __restrict valid,
+             float ratio,
+             int n,
+             float* __restrict phi_out,
+             float* __restrict margin,
+             uint8_t* __restrict ok) {
+  for (int x = 0; x < n; ++x) {
+    const float t = (phi_out[x] * ratio - phi[x]) * kInvTwoPi;
+    const float k = std::rint(t);
+    margin[x] = std::min(margin[x], 0.5f - std::fabs(t - k));
+    phi_out[x] = phi[x] + kTwoPi * k;
+  }
+  if (valid != nullptr) {
+    for (int x = 0; x < n; ++x) ok[x] &= valid[x] != 0 ? 1 : 0;
+  }
+}
+
+// NaN anywhere in the chain makes Φ NaN, which fails the finiteness test.
+void FinishRow(float min_margin,
+               int n,
+               float* __restrict phi_out,
+               float* __restrict margin,
+               uint8_t* __restrict ok) {
+  for (int x = 0; x < n; ++x) {
+    const bool good = ok[x] != 0 && std::fabs(phi_out[x]) < 3.0e38f && margin[x] >= min_margin;
+    ok[x] = good ? 1 : 0;
+    phi_out[x] = good ? phi_out[x] : kNaN;
+    margin[x] = good ? margin[x] : kNaN;
+  }
+}
+
+}  // namespace
+
+bool HierarchicalOptions::IsValid(std::string* why) const {
+  if (!std::isnan(coarse_cut_rad) && !std::isfinite(coarse_cut_rad)) {
+    return Fail(why, "coarse_cut_rad must be NaN (automatic) or finite");
+  }
+  if (!(min_order_margin >= 0.0f && min_order_margin < 0.5f)) {
+    std::ostringstream s;
+    s << "min_order_margin must be in [0, 0.5), got " << min_order_margin;
+    return Fail(why, s.str());
+  }
+  return true;
+}
+
+UnwrappedPhase UnwrapHierarchical(std::span<const WrappedLevel> levels,
+                                  const HierarchicalOptions& options) {
+  UnwrappedPhase out;
+  UnwrapHierarchical(levels, options, &out);
+  return out;
+}
+
+void UnwrapHierarchical(std::span<const WrappedLevel> levels,
+                        const HierarchicalOptions& options,
+                        UnwrappedPhase* out) {
+  FRINGE_CHECK(out != nullptr) << "UnwrapHierarchical: output";
+  std::string why;
+  FRINGE_CHECK(options.IsValid(&why)) << "UnwrapHierarchical: options: " << why;
+  FRINGE_CHECK(!levels.empty()) << "UnwrapHierarchical: no levels given";
+  const cv::Size size = levels[0].phase.size();
+  for (size_t i = 0; i < levels.size(); ++i) {
+    const WrappedLevel& level = levels[i];
+    FRINGE_CHECK(!level.phase.empty()) << "UnwrapHierarchical: level " << i << ": empty phase map";
+    FRINGE_CHECK(level.phase.size() == size)
+        << "UnwrapHierarchical: level " << i << ": phase map is " << level.phase.cols << "x"
+        << level.phase.rows << ", level 0 is " << size.width << "x" << size.height;
+    FRINGE_CHECK(level.valid.empty() || level.valid.size() == size)
+        << "UnwrapHierarchical: level " << i << ": valid mask is " << level.valid.cols << "x"
+        << level.valid.rows << ", its phase map is " << size.width << "x" << size.height;
+    FRINGE_CHECK(std::isfinite(level.periods) && level.periods > 0.0)
+        << "UnwrapHierarchical: level " << i << ": periods must be finite and > 0, got "
+        << level.periods;
+  }
+
+  // Coarse to fine; ties are caller mistakes (the same level twice).
+  std::vector<size_t> order(levels.size());
+  std::iota(order.begin(), order.end(), size_t{0});
+  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
+    return levels[a].periods < levels[b].periods;
+  });
+  for (size_t j = 1; j < order.size(); ++j) {
+    FRINGE_CHECK(levels[order[j]].periods != levels[order[j - 1]].periods)
+        << "UnwrapHierarchical: levels " << order[j - 1] << " and " << order[j]
+        << " both have periods " << levels[order[j]].periods;
+  }
+  const WrappedLevel& coarsest = levels[order[0]];
+  FRINGE_CHECK(coarsest.periods <= 1.0)
+      << "UnwrapHierarchical: level " << order[0] << " (periods " << coarsest.periods
+      << ") is the coarsest level; it must have periods <= 1 to be absolute without ambiguity";
+
+  const double cut = std::isnan(options.coarse_cut_rad)
+                         ? std::numbers::pi * (1.0 + coarsest.periods)
+                         : options.coarse_cut_rad;
+  const float cut_low = static_cast<float>(cut - 2.0 * std::numbers::pi);
+  // ratio[j]: p_j / p_{j-1} along the sorted chain.
+  std::vector<float> ratio(order.size(), 1.0f);
+  for (size_t j = 1; j < order.size(); ++j) {
+    ratio[j] = static_cast<float>(levels[order[j]].periods / levels[order[j - 1]].periods);
+  }
+  const float min_margin = options.min_order_margin;
+
+  out->phase.create(size);
+  out->valid.create(size);
+  out->order_margin.create(size);
+  out->periods = levels[order.back()].periods;
+  const int cols = size.width;
+
+  ParallelForRows(size.height, [&](int row_begin, int row_end) {
+    for (int y = row_begin; y < row_end; ++y) {
+      float* phi_out = out->phase.ptr<float>(y);
+      float* margin = out->order_margin.ptr<float>(y);
+      uint8_t* ok = out->valid.ptr<uint8_t>(y);
+      CoarseRow(coarsest.phase.ptr<float>(y),
+                coarsest.valid.empty() ? nullptr : coarsest.valid.ptr<uint8_t>(y),
+                cut_low,
+                cols,
+                phi_out,
+                margin,
+                ok);
+      for (size_t j = 1; j < order.size(); ++j) {
+        const WrappedLevel& level = levels[order[j]];
+        FineRow(level.phase.ptr<float>(y),
+                level.valid.empty() ? nullptr : level.valid.ptr<uint8_t>(y),
+                ratio[j],
+                cols,
+                phi_out,
+                margin,
+                ok);
+      }
+      FinishRow(min_margin, cols, phi_out, margin, ok);
+    }
+  });
+}
+
+}  // namespace fringe
