@@ -49,21 +49,22 @@ const char* DepthName(int depth) {
 }
 
 // Adds one bit to the running stripes of a row: Gray bit g = diff > 0 with diff = I - I_inv
-// (or I - threshold), binary bit = previous binary bit XOR g; valid when |diff| >=
-// min_contrast (false for NaN).
+// (or I - threshold), binary bit = previous binary bit XOR g. `ambiguous` counts the bits with
+// |diff| < min_contrast; a NaN sample adds kNanBit so the pixel can never be valid.
 template <typename T, typename R>
 void AccumulateBitRow(const T* __restrict image,
                       const R* __restrict reference,
                       float min_contrast,
                       int n,
                       int32_t* __restrict stripe,
-                      uint8_t* __restrict ok) {
+                      uint8_t* __restrict ambiguous) {
+  constexpr uint8_t kNanBit = 64;
   for (int x = 0; x < n; ++x) {
     const float diff = static_cast<float>(image[x]) - static_cast<float>(reference[x]);
     const int32_t g = diff > 0.0f ? 1 : 0;
     const int32_t s = stripe[x];
     stripe[x] = (s << 1) | ((s & 1) ^ g);
-    ok[x] &= std::fabs(diff) >= min_contrast ? 1 : 0;
+    ambiguous[x] += diff != diff ? kNanBit : (std::fabs(diff) < min_contrast ? 1 : 0);
   }
 }
 
@@ -72,6 +73,7 @@ void DecodeRows(std::span<const cv::Mat> bit_images,
                 std::span<const cv::Mat> inverted_images,
                 const cv::Mat& threshold,
                 float min_contrast,
+                int max_ambiguous_bits,
                 GrayCodeDecode* out) {
   const int cols = out->stripe.cols;
   const bool with_inverted = !inverted_images.empty();
@@ -80,7 +82,7 @@ void DecodeRows(std::span<const cv::Mat> bit_images,
       int32_t* stripe = out->stripe.ptr<int32_t>(y);
       uint8_t* ok = out->valid.ptr<uint8_t>(y);
       std::fill(stripe, stripe + cols, 0);
-      std::fill(ok, ok + cols, uint8_t{1});
+      std::fill(ok, ok + cols, uint8_t{0});  // counts ambiguous bits first
       for (size_t b = 0; b < bit_images.size(); ++b) {
         const T* image = bit_images[b].ptr<T>(y);
         if (with_inverted) {
@@ -89,6 +91,9 @@ void DecodeRows(std::span<const cv::Mat> bit_images,
           AccumulateBitRow(image, threshold.ptr<float>(y), min_contrast, cols, stripe, ok);
         }
       }
+      // Adjacent Gray codes differ in one bit, so one ambiguous bit (a pixel on a stripe
+      // edge) moves the stripe by at most one, which Gray code + phase tolerates.
+      for (int x = 0; x < cols; ++x) ok[x] = ok[x] <= max_ambiguous_bits ? 1 : 0;
       InvalidateStripes(ok, cols, stripe);
     }
   });
@@ -145,6 +150,10 @@ bool GrayCodeOptions::IsValid(std::string* why) const {
     std::ostringstream s;
     s << "min_order_margin must be in [0, 0.5), got " << min_order_margin;
     return Fail(why, s.str());
+  }
+  if (max_ambiguous_bits < 0 || max_ambiguous_bits > 24) {
+    return Fail(why, "max_ambiguous_bits must be in [0, 24], got " +
+                         std::to_string(max_ambiguous_bits));
   }
   return true;
 }
@@ -208,13 +217,13 @@ void DecodeGrayCode(std::span<const cv::Mat> bit_images,
   out->bits = static_cast<int>(bit_images.size());
   switch (depth) {
     case CV_8U:
-      DecodeRows<uint8_t>(bit_images, inverted_images, threshold, options.min_contrast, out);
+      DecodeRows<uint8_t>(bit_images, inverted_images, threshold, options.min_contrast, options.max_ambiguous_bits, out);
       break;
     case CV_16U:
-      DecodeRows<uint16_t>(bit_images, inverted_images, threshold, options.min_contrast, out);
+      DecodeRows<uint16_t>(bit_images, inverted_images, threshold, options.min_contrast, options.max_ambiguous_bits, out);
       break;
     default:
-      DecodeRows<float>(bit_images, inverted_images, threshold, options.min_contrast, out);
+      DecodeRows<float>(bit_images, inverted_images, threshold, options.min_contrast, options.max_ambiguous_bits, out);
       break;
   }
 }

@@ -22,6 +22,12 @@ struct GrayCodeOptions {
   /// grey levels (8-bit: 0..255, 16-bit: 0..65535, float: the images' units). Default 5 suits
   /// 8-bit images; scale it for 16-bit ones. Must be finite and >= 0.
   float min_contrast = 5.0f;
+  /// Decoding: a pixel stays valid with up to this many bits below min_contrast (they keep
+  /// their thresholded value). Adjacent Gray codes differ in one bit, so a single ambiguous
+  /// bit — a pixel on a stripe edge — can only move the stripe to its neighbour, which
+  /// complementary Gray code + phase unwrapping tolerates. 0 = every bit must be clear.
+  /// In [0, 24]. Default 1.
+  int max_ambiguous_bits = 1;
   /// Unwrapping: pixels whose order margin (distance of (Φ_c - φ)/2π from the nearest .5,
   /// 0..0.5) is below this are marked invalid. 0 (default) keeps every pixel. Must be in
   /// [0, 0.5).

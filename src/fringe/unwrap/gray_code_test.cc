@@ -146,13 +146,33 @@ TEST(DecodeGrayCode, LowContrastAndNaNPixelsAreInvalid) {
   set.bits[4].at<float>(3, 30) = 125.0f;
   set.inverted[4].at<float>(3, 30) = 120.0f;
   set.threshold.at<float>(3, 30) = 120.0f;
+  // Pixel (0, 40): two ambiguous bits (1 and 3).
+  for (int b : {1, 3}) {
+    set.bits[b].at<float>(0, 40) = 121.0f;
+    set.inverted[b].at<float>(0, 40) = 119.0f;
+    set.threshold.at<float>(0, 40) = 120.0f;
+  }
+  GrayCodeOptions strict;
+  strict.max_ambiguous_bits = 0;
   for (bool inverted : {false, true}) {
-    const GrayCodeDecode code = inverted ? DecodeGrayCode(set.bits, set.inverted, cv::Mat())
-                                         : DecodeGrayCode(set.bits, {}, set.threshold);
+    const GrayCodeDecode code = inverted
+                                    ? DecodeGrayCode(set.bits, set.inverted, cv::Mat(), strict)
+                                    : DecodeGrayCode(set.bits, {}, set.threshold, strict);
     EXPECT_EQ(code.valid(1, 10), 0);
     EXPECT_EQ(code.stripe(1, 10), -1);
     EXPECT_EQ(code.valid(2, 20), 0);
     EXPECT_EQ(code.valid(3, 30), 1);
+    EXPECT_EQ(code.valid(0, 40), 0);
+    EXPECT_EQ(cv::countNonZero(code.valid), kExtent * kRows - 3) << "inverted " << inverted;
+  }
+  // Default: one ambiguous bit is tolerated (it can only move the stripe to a neighbour);
+  // two are not; NaN never is.
+  for (bool inverted : {false, true}) {
+    const GrayCodeDecode code = inverted ? DecodeGrayCode(set.bits, set.inverted, cv::Mat())
+                                         : DecodeGrayCode(set.bits, {}, set.threshold);
+    EXPECT_EQ(code.valid(1, 10), 1);
+    EXPECT_EQ(code.valid(2, 20), 0);
+    EXPECT_EQ(code.valid(0, 40), 0);
     EXPECT_EQ(cv::countNonZero(code.valid), kExtent * kRows - 2) << "inverted " << inverted;
   }
 }
