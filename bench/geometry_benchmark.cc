@@ -265,7 +265,11 @@ void BM_ComputeMapNormals(benchmark::State& state) {
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(0));
   cv::Mat_<cv::Vec3f> xyz;
   s.truth.convertTo(xyz, CV_32FC3);
-  for (auto _ : state) benchmark::DoNotOptimize(ComputeMapNormals(xyz).data);
+  cv::Mat_<cv::Vec3f> normals(xyz.size());
+  for (auto _ : state) {
+    ComputeMapNormals(xyz, &normals);
+    benchmark::ClobberMemory();
+  }
   state.SetItemsProcessed(state.iterations() * xyz.total());
 }
 

@@ -137,6 +137,13 @@ int main(int argc, char** argv) {
       ->add_option("--min-modulation", reconstruct_job.options.min_modulation_8bit,
                    "fringe modulation threshold, 8-bit grey levels (scaled for 16-bit)")
       ->capture_default_str();
+  reconstruct
+      ->add_option("--unwrap-confidence", reconstruct_job.options.unwrap_confidence,
+                   "drop pixels whose fringe-order decision fails with probability above "
+                   "erfc(this), from their modulation and the sensor noise (0 = keep all)")
+      ->capture_default_str();
+  reconstruct->add_option("--noise-sigma", reconstruct_job.options.noise_sigma,
+                          "sensor noise per sample, grey levels (default: measured)");
   reconstruct->add_flag("--no-repair", no_repair, "skip the fringe-order consistency pass");
   reconstruct->add_flag("--both-axes", both_axes,
                         "triangulate from projector column and row when both are coded");

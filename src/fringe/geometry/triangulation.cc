@@ -107,7 +107,7 @@ template <typename H>
 double SolveBracketed(const H& h, double a, double b, double tolerance) {
   double ha = h(a).first;
   double t = 0.5 * (a + b);
-  for (int iteration = 0; iteration < 100; ++iteration) {
+  for (int iteration = 0; iteration < kNewtonMaxIterations; ++iteration) {
     const auto [value, slope] = h(t);
     if (std::abs(value) <= tolerance) return t;
     if ((value < 0) == (ha < 0)) {
@@ -410,6 +410,147 @@ RowKernelFn KernelFor(int degree, StepModel model) {
   }
 }
 
+/// The projector image, in the encoded coordinate f and the other one g (projector px).
+struct ImageBounds {
+  double f_lo, f_hi, g_lo, g_hi;
+};
+
+/// The usable part [d_a, d_b] of an epipolar curve over t in [t_a, t_b]: the longest run
+/// inside the projector image where f increases and the distortion is unfolded. Sampled at
+/// kDomainSamples points; the ends are solved exactly where the curve leaves the image
+/// (bisected where it folds), and a curve that only clips a corner between two samples is
+/// found by maximising its distance inside there. False when there is no such part.
+bool FindDomain(const EpipolarCurve& curve,
+                const ImageBounds& b,
+                double t_a,
+                double t_b,
+                double* d_a,
+                double* d_b) {
+  using Sample = EpipolarCurve::Sample;
+  // (The bounds allow kBoundSlackPx so that a bound solved to 1e-10 px counts as in.)
+  auto good = [&](const Sample& s) {
+    return s.f >= b.f_lo - kBoundSlackPx && s.f <= b.f_hi + kBoundSlackPx &&
+           s.g >= b.g_lo - kBoundSlackPx && s.g <= b.g_hi + kBoundSlackPx && s.df_dt > 0 &&
+           s.det > 0;
+  };
+  // Distance (projector px) inside the image; negative outside.
+  auto inside = [&](const Sample& s) {
+    return std::min(std::min(s.f - b.f_lo, b.f_hi - s.f), std::min(s.g - b.g_lo, b.g_hi - s.g));
+  };
+  std::array<Sample, kDomainSamples> samples;
+  std::array<double, kDomainSamples> sample_t;
+  for (int i = 0; i < kDomainSamples; ++i) {
+    sample_t[i] = t_a + (t_b - t_a) * i / (kDomainSamples - 1);
+    samples[i] = curve.Eval(sample_t[i]);
+  }
+  int best_begin = 0, best_len = 0;
+  for (int i = 0; i < kDomainSamples;) {
+    if (!good(samples[i])) {
+      ++i;
+      continue;
+    }
+    int j = i;
+    while (j < kDomainSamples && good(samples[j])) ++j;
+    if (j - i > best_len) {
+      best_len = j - i;
+      best_begin = i;
+    }
+    i = j;
+  }
+
+  double seed_t = 0;  // a good point between samples when none of them is good
+  int seed_lo = -1;   // ... between samples seed_lo and seed_lo + 1
+  if (best_len == 0) {
+    // The curve may still clip a corner of the image between two samples. The four margins
+    // are nearly linear between samples: a clip is possible only where their positive parts
+    // (with kCornerSlackPx for the curvature) overlap. There, maximise the distance inside
+    // (golden section: unimodal over one interval).
+    for (int i = 0; i + 1 < kDomainSamples && seed_lo < 0; ++i) {
+      const Sample &s0 = samples[i], &s1 = samples[i + 1];
+      const double m0[4] = {s0.f - b.f_lo, b.f_hi - s0.f, s0.g - b.g_lo, b.g_hi - s0.g};
+      const double m1[4] = {s1.f - b.f_lo, b.f_hi - s1.f, s1.g - b.g_lo, b.g_hi - s1.g};
+      double lam_lo = 0.0, lam_hi = 1.0;  // where every margin may be positive
+      for (int m = 0; m < 4; ++m) {
+        const double a0 = m0[m] + kCornerSlackPx, a1 = m1[m] + kCornerSlackPx;
+        if (a0 < 0 && a1 < 0) {
+          lam_hi = -1.0;
+        } else if (a0 < 0) {
+          lam_lo = std::max(lam_lo, a0 / (a0 - a1));
+        } else if (a1 < 0) {
+          lam_hi = std::min(lam_hi, a0 / (a0 - a1));
+        }
+      }
+      if (!(lam_lo <= lam_hi) || !(s0.det > 0 && s1.det > 0)) continue;
+      double lo_t = sample_t[i], hi_t = sample_t[i + 1];
+      constexpr double kGolden = 0.6180339887498949;
+      for (int iteration = 0; iteration < 40; ++iteration) {
+        const double t1 = hi_t - kGolden * (hi_t - lo_t), t2 = lo_t + kGolden * (hi_t - lo_t);
+        if (inside(curve.Eval(t1)) < inside(curve.Eval(t2))) {
+          lo_t = t1;
+        } else {
+          hi_t = t2;
+        }
+      }
+      seed_t = 0.5 * (lo_t + hi_t);
+      if (good(curve.Eval(seed_t))) seed_lo = i;
+    }
+    if (seed_lo < 0) return false;
+  }
+
+  // The end between the good point tg and the bad sample bad_i.
+  auto refine = [&](double tg, int bad_i) {
+    const double tb = sample_t[bad_i];
+    const Sample& sb = samples[bad_i];
+    const bool f_out = sb.f < b.f_lo || sb.f > b.f_hi;
+    const bool g_out = sb.g < b.g_lo || sb.g > b.g_hi;
+    if (sb.df_dt > 0 && sb.det > 0 && (f_out || g_out)) {
+      // Image bounds are crossed: solve for each exactly (Newton in the bracket) and keep the
+      // first crossing from the good side.
+      double best = tb;
+      bool found = false;
+      for (const bool use_f : {true, false}) {
+        if (use_f ? !f_out : !g_out) continue;
+        const double value = use_f ? sb.f : sb.g;
+        const double bound =
+            use_f ? (value < b.f_lo ? b.f_lo : b.f_hi) : (value < b.g_lo ? b.g_lo : b.g_hi);
+        auto h = [&](double t) {
+          const Sample sm = curve.Eval(t);
+          return use_f ? std::make_pair(sm.f - bound, sm.df_dt)
+                       : std::make_pair(sm.g - bound, sm.dg_dt);
+        };
+        const double t = SolveBracketed(h, tg, tb, 1e-10);
+        if (std::abs(t - tg) <= std::abs(best - tg) && good(curve.Eval(t))) {
+          best = t;
+          found = true;
+        }
+      }
+      if (found) return best;
+    }
+    // Otherwise (a fold, or the exit did not solve) bisect on the predicate, keeping the good
+    // side.
+    double lo_t = tg, hi_t = tb;
+    for (int i = 0; i < 50; ++i) {
+      const double mid = 0.5 * (lo_t + hi_t);
+      if (good(curve.Eval(mid))) {
+        lo_t = mid;
+      } else {
+        hi_t = mid;
+      }
+    }
+    return lo_t;
+  };
+  if (seed_lo >= 0) {
+    *d_a = refine(seed_t, seed_lo);  // bad samples on both sides of the seed
+    *d_b = refine(seed_t, seed_lo + 1);
+  } else {
+    *d_a = sample_t[best_begin];
+    *d_b = sample_t[best_begin + best_len - 1];
+    if (best_begin > 0) *d_a = refine(*d_a, best_begin - 1);
+    if (best_begin + best_len < kDomainSamples) *d_b = refine(*d_b, best_begin + best_len);
+  }
+  return *d_a < *d_b;
+}
+
 }  // namespace
 
 bool TriangulatorOptions::IsValid(std::string* why) const {
@@ -458,7 +599,7 @@ void Triangulator::Precompute() {
   const double c_p = k.c_p, inv_f_p = k.inv_f_p;
   const double f_size = column ? proj.width : proj.height;  // encoded axis extent, px
   const double g_size = column ? proj.height : proj.width;
-  const double f_lo = -0.5, f_hi = f_size - 0.5, g_lo = -0.5, g_hi = g_size - 0.5;
+  const ImageBounds bounds{-0.5, f_size - 0.5, -0.5, g_size - 0.5};
 
   // The unfolded region of the projector distortion: the bounding box of the undistorted
   // image border (walking in from the border where the inverse does not exist), with a margin.
@@ -518,283 +659,155 @@ void Triangulator::Precompute() {
   std::vector<double> lobatto(degree + 1);  // Chebyshev–Lobatto nodes on [-1, 1]
   for (int j = 0; j <= degree; ++j) lobatto[j] = std::cos(M_PI * j / degree);
 
-  ParallelForRows(
-      height_,
-      [&](int row_begin, int row_end) {
-        std::vector<double> nodes_t(degree + 1), nodes_s(degree + 1), dd(degree + 1);
-        std::vector<double> mono(degree + 1);
-        std::array<EpipolarCurve::Sample, kDomainSamples> samples;
-        std::array<double, kDomainSamples> sample_t;
-        for (int y = row_begin; y < row_end; ++y) {
-          const double ray_y_linear = (y - ccy) / cfy;
-          const double ray_x0 = (-ccx - cs * ray_y_linear) / cfx;
-          for (int x = 0; x < width_; ++x) {
-            const size_t index = static_cast<size_t>(y) * width_ + x;
-            auto plane = [&](int k) -> float& { return table_[k * plane_size + index]; };
-            auto unusable = [&]() {
-              plane(kMid) = kNaNf;
-              ++unusable_by_row[y];
-            };
-            // 1. Camera ray, stored as a float correction to the linear pixel model.
-            const double lx = x / cfx + ray_x0;
-            const Eigen::Vector2d ray = cam_dist.Invert({lx, ray_y_linear});
-            if (!ray.allFinite()) {
-              unusable();
-              continue;
-            }
-            const float ex = static_cast<float>(ray(0) - lx);
-            const float ey = static_cast<float>(ray(1) - ray_y_linear);
-            plane(kRayX) = ex;
-            plane(kRayY) = ey;
-            const double rx = x * (1.0 / cfx) + ray_x0 + ex;
-            const double ry = ray_y_linear + ey;
-            const double ac = k.rc[0] * rx + k.rc[1] * ry + k.rc[2];
-            const double ao = k.ro[0] * rx + k.ro[1] * ry + k.ro[2];
-            const double az = k.rz[0] * rx + k.rz[1] * ry + k.rz[2];
+  auto precompute_rows = [&](int row_begin, int row_end) {
+    std::vector<double> nodes_t(degree + 1), nodes_s(degree + 1), dd(degree + 1);
+    std::vector<double> mono(degree + 1);
+    for (int y = row_begin; y < row_end; ++y) {
+      const double ray_y_linear = (y - ccy) / cfy;
+      const double ray_x0 = (-ccx - cs * ray_y_linear) / cfx;
+      for (int x = 0; x < width_; ++x) {
+        const size_t index = static_cast<size_t>(y) * width_ + x;
+        auto plane = [&](int k) -> float& { return table_[k * plane_size + index]; };
+        auto unusable = [&]() {
+          plane(kMid) = kNaNf;
+          ++unusable_by_row[y];
+        };
+        // 1. Camera ray, stored as a float correction to the linear pixel model.
+        const double lx = x * (1.0 / cfx) + ray_x0;
+        const Eigen::Vector2d ray = cam_dist.Invert({lx, ray_y_linear});
+        if (!ray.allFinite()) {
+          unusable();
+          continue;
+        }
+        const float ex = static_cast<float>(ray(0) - lx);
+        const float ey = static_cast<float>(ray(1) - ray_y_linear);
+        plane(kRayX) = ex;
+        plane(kRayY) = ey;
+        const double rx = x * (1.0 / cfx) + ray_x0 + ex;
+        const double ry = ray_y_linear + ey;
+        const double ac = k.rc[0] * rx + k.rc[1] * ry + k.rc[2];
+        const double ao = k.ro[0] * rx + k.ro[1] * ry + k.ro[2];
+        const double az = k.rz[0] * rx + k.rz[1] * ry + k.rz[2];
 
-            // 2. Depth interval in front of the projector, and t over it.
-            double z_lo = zmin, z_hi = zmax;
-            if (az > 0) {
-              z_lo = std::max(z_lo, (kMinProjectorDepthMm - T(2)) / az);
-            } else if (az < 0) {
-              z_hi = std::min(z_hi, (kMinProjectorDepthMm - T(2)) / az);
-            } else if (T(2) < kMinProjectorDepthMm) {
-              z_hi = -1;
-            }
-            if (!(z_lo < z_hi)) {
-              unusable();
-              continue;
-            }
-            auto t_of_z = [&](double z) { return (z * ac + k.tc) / (z * az + k.tz); };
-            double t_a = t_of_z(z_lo), t_b = t_of_z(z_hi);
-            if (t_a > t_b) std::swap(t_a, t_b);
-            // Epipolar line in the projector's normalized plane: o = alpha + beta·t.
-            const Eigen::Vector3d a(ac, ao, az);
-            const Eigen::Vector3d tco(k.tc, k.to, k.tz);
-            const double line_o = k.tz * ac - k.tc * az;
-            if (!(std::abs(line_o) > 1e-12 * tco.norm() * a.norm())) {  // t constant on the line
-              unusable();
-              continue;
-            }
-            double alpha, beta;
-            EpipolarLine(k, ac, ao, az, &alpha, &beta);
-            // 3. Clip to the unfolded box.
-            t_a = std::max(t_a, box_lo(ci));
-            t_b = std::min(t_b, box_hi(ci));
-            if (beta != 0.0) {
-              double w0 = (box_lo(oi) - alpha) / beta, w1 = (box_hi(oi) - alpha) / beta;
-              if (w0 > w1) std::swap(w0, w1);
-              t_a = std::max(t_a, w0);
-              t_b = std::min(t_b, w1);
-            } else if (alpha < box_lo(oi) || alpha > box_hi(oi)) {
-              t_b = t_a - 1;
-            }
-            if (!(t_a < t_b)) {
-              unusable();
-              continue;
-            }
-            // 4. The usable run: inside the image, f increasing, unfolded.
-            const EpipolarCurve curve(proj_dist, proj, column, alpha, beta);
-            // (The bounds allow kBoundSlackPx so that a bound solved to 1e-10 px counts as in.)
-            auto good = [&](const EpipolarCurve::Sample& s) {
-              return s.f >= f_lo - kBoundSlackPx && s.f <= f_hi + kBoundSlackPx &&
-                     s.g >= g_lo - kBoundSlackPx && s.g <= g_hi + kBoundSlackPx && s.df_dt > 0 &&
-                     s.det > 0;
-            };
-            for (int i = 0; i < kDomainSamples; ++i) {
-              sample_t[i] = t_a + (t_b - t_a) * i / (kDomainSamples - 1);
-              samples[i] = curve.Eval(sample_t[i]);
-            }
-            int best_begin = 0, best_len = 0;
-            for (int i = 0; i < kDomainSamples;) {
-              if (!good(samples[i])) {
-                ++i;
-                continue;
-              }
-              int j = i;
-              while (j < kDomainSamples && good(samples[j])) ++j;
-              if (j - i > best_len) {
-                best_len = j - i;
-                best_begin = i;
-              }
-              i = j;
-            }
-            // Distance (projector px) inside the image; negative outside.
-            auto inside = [&](const EpipolarCurve::Sample& sm) {
-              return std::min(std::min(sm.f - f_lo, f_hi - sm.f),
-                              std::min(sm.g - g_lo, g_hi - sm.g));
-            };
-            double seed_t = 0;  // a good point between samples when none of them is good
-            int seed_lo = -1;   // ... between samples seed_lo and seed_lo + 1
-            if (best_len == 0) {
-              // The curve may still clip a corner of the image between two samples. The four
-              // margins are nearly linear between samples: a clip is possible only where their
-              // positive parts (with kCornerSlackPx for the curvature) overlap. There, maximise the
-              // distance inside (golden section: unimodal over one interval).
-              for (int i = 0; i + 1 < kDomainSamples && seed_lo < 0; ++i) {
-                const EpipolarCurve::Sample &s0 = samples[i], &s1 = samples[i + 1];
-                const double m0[4] = {s0.f - f_lo, f_hi - s0.f, s0.g - g_lo, g_hi - s0.g};
-                const double m1[4] = {s1.f - f_lo, f_hi - s1.f, s1.g - g_lo, g_hi - s1.g};
-                double lam_lo = 0.0, lam_hi = 1.0;  // where every margin may be positive
-                for (int m = 0; m < 4; ++m) {
-                  const double a0 = m0[m] + kCornerSlackPx, a1 = m1[m] + kCornerSlackPx;
-                  if (a0 < 0 && a1 < 0)
-                    lam_hi = -1.0;
-                  else if (a0 < 0)
-                    lam_lo = std::max(lam_lo, a0 / (a0 - a1));
-                  else if (a1 < 0)
-                    lam_hi = std::min(lam_hi, a0 / (a0 - a1));
-                }
-                if (!(lam_lo <= lam_hi) || !(s0.det > 0 && s1.det > 0)) continue;
-                double lo_t = sample_t[i], hi_t = sample_t[i + 1];
-                constexpr double kGolden = 0.6180339887498949;
-                for (int iteration = 0; iteration < 40; ++iteration) {
-                  const double t1 = hi_t - kGolden * (hi_t - lo_t),
-                               t2 = lo_t + kGolden * (hi_t - lo_t);
-                  if (inside(curve.Eval(t1)) < inside(curve.Eval(t2)))
-                    lo_t = t1;
-                  else
-                    hi_t = t2;
-                }
-                seed_t = 0.5 * (lo_t + hi_t);
-                if (good(curve.Eval(seed_t))) seed_lo = i;
-              }
-              if (seed_lo < 0) {
-                unusable();
-                continue;
-              }
-            }
-            // Refine an end between a good sample and a bad neighbour.
-            auto refine = [&](double tg, int bad_i) {
-              const double tb = sample_t[bad_i];
-              const EpipolarCurve::Sample& sb = samples[bad_i];
-              const bool f_out = sb.f < f_lo || sb.f > f_hi;
-              const bool g_out = sb.g < g_lo || sb.g > g_hi;
-              const bool shape_ok = sb.df_dt > 0 && sb.det > 0;
-              if (shape_ok && (f_out || g_out)) {
-                // Image bounds are crossed: solve for each exactly (Newton in the bracket) and
-                // keep the first crossing from the good side.
-                double best = tb;
-                bool found = false;
-                for (int which = 0; which < 2; ++which) {
-                  const bool use_f = which == 0;
-                  if (use_f ? !f_out : !g_out) continue;
-                  const double value = use_f ? sb.f : sb.g;
-                  const double bound =
-                      use_f ? (value < f_lo ? f_lo : f_hi) : (value < g_lo ? g_lo : g_hi);
-                  auto h = [&](double t) {
-                    const EpipolarCurve::Sample sm = curve.Eval(t);
-                    return use_f ? std::make_pair(sm.f - bound, sm.df_dt)
-                                 : std::make_pair(sm.g - bound, sm.dg_dt);
-                  };
-                  const double t = SolveBracketed(h, tg, tb, 1e-10);
-                  if (std::abs(t - tg) <= std::abs(best - tg) && good(curve.Eval(t))) {
-                    best = t;
-                    found = true;
-                  }
-                }
-                if (found) return best;
-              }
-              // Otherwise bisect on the predicate, keeping the good side.
-              double lo_t = tg, hi_t = tb;
-              for (int i = 0; i < 50; ++i) {
-                const double mid = 0.5 * (lo_t + hi_t);
-                if (good(curve.Eval(mid)))
-                  lo_t = mid;
-                else
-                  hi_t = mid;
-              }
-              return lo_t;
-            };
-            double d_a, d_b;
-            if (seed_lo >= 0) {
-              d_a = refine(seed_t, seed_lo);  // bad samples on both sides of the seed
-              d_b = refine(seed_t, seed_lo + 1);
-            } else {
-              d_a = sample_t[best_begin];
-              d_b = sample_t[best_begin + best_len - 1];
-              if (best_begin > 0) d_a = refine(d_a, best_begin - 1);
-              if (best_begin + best_len < kDomainSamples) {
-                d_b = refine(d_b, best_begin + best_len);
-              }
-            }
-            if (!(d_a < d_b)) {
-              unusable();
-              continue;
-            }
+        // 2. Depth interval in front of the projector, and t over it.
+        double z_lo = zmin, z_hi = zmax;
+        if (az > 0) {
+          z_lo = std::max(z_lo, (kMinProjectorDepthMm - T(2)) / az);
+        } else if (az < 0) {
+          z_hi = std::min(z_hi, (kMinProjectorDepthMm - T(2)) / az);
+        } else if (T(2) < kMinProjectorDepthMm) {
+          z_hi = -1;
+        }
+        if (!(z_lo < z_hi)) {
+          unusable();
+          continue;
+        }
+        auto t_of_z = [&](double z) { return (z * ac + k.tc) / (z * az + k.tz); };
+        double t_a = t_of_z(z_lo), t_b = t_of_z(z_hi);
+        if (t_a > t_b) std::swap(t_a, t_b);
+        // Epipolar line in the projector's normalized plane: o = alpha + beta·t.
+        const Eigen::Vector3d a(ac, ao, az);
+        const Eigen::Vector3d tco(k.tc, k.to, k.tz);
+        const double line_o = k.tz * ac - k.tc * az;
+        if (!(std::abs(line_o) > 1e-12 * tco.norm() * a.norm())) {  // t constant on the line
+          unusable();
+          continue;
+        }
+        double alpha, beta;
+        EpipolarLine(k, ac, ao, az, &alpha, &beta);
+        // 3. Clip to the unfolded box.
+        t_a = std::max(t_a, box_lo(ci));
+        t_b = std::min(t_b, box_hi(ci));
+        if (beta != 0.0) {
+          double w0 = (box_lo(oi) - alpha) / beta, w1 = (box_hi(oi) - alpha) / beta;
+          if (w0 > w1) std::swap(w0, w1);
+          t_a = std::max(t_a, w0);
+          t_b = std::min(t_b, w1);
+        } else if (alpha < box_lo(oi) || alpha > box_hi(oi)) {
+          t_b = t_a - 1;
+        }
+        if (!(t_a < t_b)) {
+          unusable();
+          continue;
+        }
+        // 4. The usable run: inside the image, f increasing, unfolded.
+        const EpipolarCurve curve(proj_dist, proj, column, alpha, beta);
+        double d_a, d_b;
+        if (!FindDomain(curve, bounds, t_a, t_b, &d_a, &d_b)) {
+          unusable();
+          continue;
+        }
 
-            // 5. Domain in u and its float mapping s = (u - m)·h.
-            const double u_a = curve.F(d_a), u_b = curve.F(d_b);
-            const float m = static_cast<float>(0.5 * (u_a + u_b));
-            const double half = 0.5 * (u_b - u_a);
-            float h = static_cast<float>(1.0 / half);
-            if (1.0 / h > half) h = std::nextafter(h, std::numeric_limits<float>::infinity());
-            plane(kMid) = m;
-            plane(kInvHalf) = h;
+        // 5. Domain in u and its float mapping s = (u - m)·h.
+        const double u_a = curve.F(d_a), u_b = curve.F(d_b);
+        const float m = static_cast<float>(0.5 * (u_a + u_b));
+        const double half = 0.5 * (u_b - u_a);
+        float h = static_cast<float>(1.0 / half);
+        if (1.0 / h > half) h = std::nextafter(h, std::numeric_limits<float>::infinity());
+        plane(kMid) = m;
+        plane(kInvHalf) = h;
 
-            // 6. Interpolate delta(s) = t - (u - c_p)/f_p at Chebyshev–Lobatto nodes in t.
-            const double tm = 0.5 * (d_a + d_b), th = 0.5 * (d_b - d_a);
-            auto s_of = [&](double u) {
-              return (u - static_cast<double>(m)) * static_cast<double>(h);
-            };
-            for (int j = 0; j <= degree; ++j) {
-              const double t = tm - th * lobatto[j];
-              const double u = curve.F(t);
-              nodes_t[j] = t;
-              nodes_s[j] = s_of(u);
-              dd[j] = t - (u - c_p) * inv_f_p;
-            }
-            bool fit_ok = true;
-            for (int j = 1; j <= degree && fit_ok; ++j) {
-              for (int i = degree; i >= j; --i) {
-                const double ds = nodes_s[i] - nodes_s[i - j];
-                if (!(ds > 0)) fit_ok = false;
-                dd[i] = (dd[i] - dd[i - 1]) / ds;
-              }
-            }
-            float coeff[16];
-            if (fit_ok) {
-              // Newton form -> monomials of s.
-              std::fill(mono.begin(), mono.end(), 0.0);
-              mono[0] = dd[degree];
-              for (int k = degree - 1; k >= 0; --k) {
-                // mono = mono·(s - s_k) + dd[k]
-                for (int i = degree; i >= 1; --i) mono[i] = mono[i - 1] - nodes_s[k] * mono[i];
-                mono[0] = -nodes_s[k] * mono[0] + dd[k];
-              }
-              for (int k = 0; k <= degree; ++k) coeff[k] = static_cast<float>(mono[k]);
-              // 7. Check |u_d(result) - u| at the nodes and midway between them (where the
-              // interpolation error peaks), with the float coefficients exactly as the run-time
-              // kernel evaluates them.
-              double max_error = 0.0;
-              for (int j = 0; j < degree && fit_ok; ++j) {
-                for (int q = (j == 0 ? 0 : 1); q <= 2; ++q) {
-                  const double t = nodes_t[j] + (nodes_t[j + 1] - nodes_t[j]) * q / 2.0;
-                  const EpipolarCurve::Sample sm = curve.Eval(t);
-                  const double s = s_of(sm.f);
-                  double p = coeff[degree];
-                  for (int k = degree - 1; k >= 0; --k) p = p * s + static_cast<double>(coeff[k]);
-                  // t of the fast path's depth, exactly as the kernel computes it.
-                  const double z = FastDepthDispatch(step_model, k, sm.f, p, ac, ao, az);
-                  const double t_result = (z * ac + k.tc) / (z * az + k.tz);
-                  const double error = std::abs(t_result - t) * sm.df_dt;
-                  if (!(sm.df_dt > 0) || !(error <= options_.tolerance_px)) fit_ok = false;
-                  max_error = std::max(max_error, error);
-                }
-              }
-              if (fit_ok) max_error_by_row[y] = std::max(max_error_by_row[y], max_error);
-            }
-            if (fit_ok) {
-              for (int k = 0; k <= degree; ++k) plane(kCoeff0 + k) = coeff[k];
-              ++fast_by_row[y];
-            } else {
-              for (int k = 0; k <= degree; ++k) plane(kCoeff0 + k) = kNaNf;
-              newton_by_row[y].push_back({x, d_a, d_b, alpha, beta});
-            }
+        // 6. Interpolate delta(s) = t - (u - c_p)/f_p at Chebyshev–Lobatto nodes in t.
+        const double tm = 0.5 * (d_a + d_b), th = 0.5 * (d_b - d_a);
+        auto s_of = [&](double u) { return (u - static_cast<double>(m)) * static_cast<double>(h); };
+        for (int j = 0; j <= degree; ++j) {
+          const double t = tm - th * lobatto[j];
+          const double u = curve.F(t);
+          nodes_t[j] = t;
+          nodes_s[j] = s_of(u);
+          dd[j] = t - (u - c_p) * inv_f_p;
+        }
+        bool fit_ok = true;
+        for (int j = 1; j <= degree && fit_ok; ++j) {
+          for (int i = degree; i >= j; --i) {
+            const double ds = nodes_s[i] - nodes_s[i - j];
+            if (!(ds > 0)) fit_ok = false;
+            dd[i] = (dd[i] - dd[i - 1]) / ds;
           }
         }
-      },
-      4);
+        float coeff[16];
+        if (fit_ok) {
+          // Newton form -> monomials of s.
+          std::fill(mono.begin(), mono.end(), 0.0);
+          mono[0] = dd[degree];
+          for (int j = degree - 1; j >= 0; --j) {
+            // mono = mono·(s - s_j) + dd[j]
+            for (int i = degree; i >= 1; --i) mono[i] = mono[i - 1] - nodes_s[j] * mono[i];
+            mono[0] = -nodes_s[j] * mono[0] + dd[j];
+          }
+          for (int i = 0; i <= degree; ++i) coeff[i] = static_cast<float>(mono[i]);
+          // 7. Check |u_d(result) - u| at the nodes and midway between them (where the
+          // interpolation error peaks), with the float coefficients exactly as the run-time
+          // kernel evaluates them.
+          double max_error = 0.0;
+          for (int j = 0; j < degree && fit_ok; ++j) {
+            for (int q = (j == 0 ? 0 : 1); q <= 2; ++q) {
+              const double t = nodes_t[j] + (nodes_t[j + 1] - nodes_t[j]) * q / 2.0;
+              const EpipolarCurve::Sample sm = curve.Eval(t);
+              const double s = s_of(sm.f);
+              double p = coeff[degree];
+              for (int i = degree - 1; i >= 0; --i) p = p * s + static_cast<double>(coeff[i]);
+              // t of the fast path's depth, exactly as the kernel computes it.
+              const double z = FastDepthDispatch(step_model, k, sm.f, p, ac, ao, az);
+              const double t_result = (z * ac + k.tc) / (z * az + k.tz);
+              const double error = std::abs(t_result - t) * sm.df_dt;
+              if (!(sm.df_dt > 0) || !(error <= options_.tolerance_px)) fit_ok = false;
+              max_error = std::max(max_error, error);
+            }
+          }
+          if (fit_ok) max_error_by_row[y] = std::max(max_error_by_row[y], max_error);
+        }
+        if (fit_ok) {
+          for (int i = 0; i <= degree; ++i) plane(kCoeff0 + i) = coeff[i];
+          ++fast_by_row[y];
+        } else {
+          for (int i = 0; i <= degree; ++i) plane(kCoeff0 + i) = kNaNf;
+          newton_by_row[y].push_back({x, d_a, d_b, alpha, beta});
+        }
+      }
+    }
+  };
+  ParallelForRows(height_, precompute_rows, 4);
 
   newton_row_start_.assign(height_ + 1, 0);
   newton_.clear();
@@ -1023,30 +1036,50 @@ void TriangulateColumnRow(const Calibration& calibration,
   });
 }
 
-cv::Mat_<cv::Vec3f> ComputeMapNormals(const cv::Mat_<cv::Vec3f>& xyz) {
+void ComputeMapNormals(const cv::Mat_<cv::Vec3f>& xyz, cv::Mat_<cv::Vec3f>* normals) {
+  FRINGE_CHECK(normals != nullptr) << "ComputeMapNormals: normals";
+  FRINGE_CHECK(normals->data == nullptr || normals->data != xyz.data)
+      << "ComputeMapNormals: normals must not share xyz's buffer";
   const int height = xyz.rows, width = xyz.cols;
-  cv::Mat_<cv::Vec3f> normals(height, width, cv::Vec3f(kNaNf, kNaNf, kNaNf));
-  if (height < 3 || width < 3) return normals;
-  ParallelForRows(height - 2, [&](int row_begin, int row_end) {
-    for (int y = row_begin + 1; y < row_end + 1; ++y) {
+  normals->create(height, width);
+  const cv::Vec3f nan3(kNaNf, kNaNf, kNaNf);
+  if (height < 3 || width < 3) {
+    normals->setTo(nan3);
+    return;
+  }
+  ParallelForRows(height, [&](int row_begin, int row_end) {
+    for (int y = row_begin; y < row_end; ++y) {
+      cv::Vec3f* out = normals->ptr<cv::Vec3f>(y);
+      if (y == 0 || y == height - 1) {
+        std::fill(out, out + width, nan3);
+        continue;
+      }
+      out[0] = out[width - 1] = nan3;
       const cv::Vec3f* up = xyz.ptr<cv::Vec3f>(y - 1);
       const cv::Vec3f* mid = xyz.ptr<cv::Vec3f>(y);
       const cv::Vec3f* down = xyz.ptr<cv::Vec3f>(y + 1);
-      cv::Vec3f* out = normals.ptr<cv::Vec3f>(y);
       for (int x = 1; x < width - 1; ++x) {
-        const cv::Vec3f dx = mid[x + 1] - mid[x - 1];
-        const cv::Vec3f dy = down[x] - up[x];
-        cv::Vec3f n = dx.cross(dy);
-        const float norm = static_cast<float>(cv::norm(n));
-        // NaN neighbours propagate into n and fail the test; so does a vanishing cross product.
-        if (!(norm > 0) || !std::isfinite(norm)) continue;
-        n *= 1.0f / norm;
-        if (n.dot(mid[x]) > 0) n = -n;
-        if (!std::isfinite(mid[x][2])) continue;
-        out[x] = n;
+        const float ax = mid[x + 1][0] - mid[x - 1][0], ay = mid[x + 1][1] - mid[x - 1][1],
+                    az = mid[x + 1][2] - mid[x - 1][2];
+        const float bx = down[x][0] - up[x][0], by = down[x][1] - up[x][1],
+                    bz = down[x][2] - up[x][2];
+        float nx = ay * bz - az * by, ny = az * bx - ax * bz, nz = ax * by - ay * bx;
+        const float norm2 = nx * nx + ny * ny + nz * nz;
+        // NaN neighbours propagate into n and fail the test; so does a vanishing product.
+        const bool ok = norm2 > 0.0f && norm2 < std::numeric_limits<float>::infinity() &&
+                        std::isfinite(mid[x][2]);
+        const float toward = nx * mid[x][0] + ny * mid[x][1] + nz * mid[x][2];
+        const float scale = (toward > 0.0f ? -1.0f : 1.0f) / std::sqrt(norm2);
+        nx *= scale, ny *= scale, nz *= scale;
+        out[x] = ok ? cv::Vec3f(nx, ny, nz) : nan3;
       }
     }
   });
+}
+
+cv::Mat_<cv::Vec3f> ComputeMapNormals(const cv::Mat_<cv::Vec3f>& xyz) {
+  cv::Mat_<cv::Vec3f> normals;
+  ComputeMapNormals(xyz, &normals);
   return normals;
 }
 

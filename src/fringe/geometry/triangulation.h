@@ -84,6 +84,7 @@ struct PointMap {
 /// 1e-7 px on milder ones); pixels whose fast path misses it are solved by bracketed Newton
 /// iterations on the full model to 1e-9 px. The range error is then at most
 /// |dr/du|·tolerance_px (see RangeDerivative), plus float rounding of the input and output.
+/// The const members may run concurrently on one Triangulator.
 class Triangulator {
  public:
   /// Precomputes per camera pixel everything that does not change between frames (camera
@@ -170,5 +171,7 @@ void TriangulateColumnRow(const Calibration& calibration,
 /// towards the camera (n·P < 0). NaN where a neighbour is missing (NaN or off the image) or
 /// the cross product vanishes.
 cv::Mat_<cv::Vec3f> ComputeMapNormals(const cv::Mat_<cv::Vec3f>& xyz);
+/// As above, into a caller-owned buffer (allocates only when sized wrong; must not be xyz).
+void ComputeMapNormals(const cv::Mat_<cv::Vec3f>& xyz, cv::Mat_<cv::Vec3f>* normals);
 
 }  // namespace fringe

@@ -273,8 +273,9 @@ TEST_F(SyntheticColumnTest, SummaryShowsAnExactFastPath) {
   EXPECT_EQ(s.polynomial_pixels + s.newton_pixels + s.unusable_pixels, s.pixels);
   EXPECT_GT(s.polynomial_pixels, s.pixels / 3);  // the projector sees ~40 % of the camera view
   EXPECT_LE(s.max_fit_error_px, kExactnessPx);
-  EXPECT_EQ(s.table_bytes,
-            s.pixels * 10 * sizeof(float) + s.newton_pixels * 32 + (1024 + 1) * sizeof(int));
+  EXPECT_EQ(s.newton_pixels, 0);  // degree 5 + Newton step: every pixel on the fast path
+  // 4 + degree + 1 = 10 float planes, and the row index of the (empty) Newton list.
+  EXPECT_EQ(s.table_bytes, s.pixels * 10 * sizeof(float) + (1024 + 1) * sizeof(int));
   std::printf("polynomial %ld, newton %ld, unusable %ld pixels, max fit error %.2e px, %.1f MB\n",
               s.polynomial_pixels,
               s.newton_pixels,
@@ -834,7 +835,24 @@ TEST(ComputeMapNormalsTest, MissingNeighboursGiveNaN) {
         EXPECT_NEAR(n(y, x)[2], -1.0f, 1e-6f) << x << ", " << y;
       }
     }
-  EXPECT_EQ(ComputeMapNormals(cv::Mat_<cv::Vec3f>(2, 2, cv::Vec3f(0, 0, 1))).rows, 2);
+  const cv::Mat_<cv::Vec3f> tiny = ComputeMapNormals(cv::Mat_<cv::Vec3f>(2, 2, cv::Vec3f(0, 0, 1)));
+  EXPECT_EQ(tiny.rows, 2);
+  EXPECT_TRUE(std::isnan(tiny(1, 1)[0]));
+  // Into a caller buffer: the same values, the buffer kept.
+  cv::Mat_<cv::Vec3f> buffer(5, 6);
+  const void* data = buffer.data;
+  ComputeMapNormals(xyz, &buffer);
+  EXPECT_EQ(buffer.data, data);
+  for (int y = 0; y < 5; ++y)
+    for (int x = 0; x < 6; ++x) {
+      EXPECT_TRUE(std::isnan(n(y, x)[2]) ? std::isnan(buffer(y, x)[2]) : n(y, x) == buffer(y, x));
+    }
+  EXPECT_THROW_MSG(
+      ComputeMapNormals(xyz, nullptr), InvalidArgumentError, "ComputeMapNormals: normals");
+  cv::Mat_<cv::Vec3f> same = xyz;
+  EXPECT_THROW_MSG(ComputeMapNormals(xyz, &same),
+                   InvalidArgumentError,
+                   "ComputeMapNormals: normals must not share xyz's buffer");
 }
 
 }  // namespace

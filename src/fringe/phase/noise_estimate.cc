@@ -46,17 +46,21 @@ FitResiduals MeasureFitResiduals(std::span<const cv::Mat> frames,
   }
   double sum_variance = 0.0;
   std::vector<double> ratios;
+  std::vector<double> cos_shift(n), sin_shift(n);
+  for (size_t k = 0; k < n; ++k) cos_shift[k] = std::cos(shifts[k]), sin_shift[k] = std::sin(shifts[k]);
   for (int y = 0; y < phase.phase.rows; y += stride) {
     for (int x = 0; x < phase.phase.cols; x += stride) {
       const double b = phase.modulation(y, x);
       if (!phase.valid(y, x) || !(b > min_modulation)) continue;
+      // A + B cos(φ + s) = A + (B cos φ) cos s - (B sin φ) sin s: one sincos per pixel.
       const double a = phase.offset(y, x), phi = phase.phase(y, x);
+      const double bc = b * std::cos(phi), bs = b * std::sin(phi);
       double ssr = 0.0;
       bool saturated = false;
       for (size_t k = 0; k < n; ++k) {
         const double value = Sample(frames[k], y, x);
         saturated |= saturation_level > 0.0 && value >= saturation_level;
-        const double r = value - (a + b * std::cos(phi + shifts[k]));
+        const double r = value - (a + bc * cos_shift[k] - bs * sin_shift[k]);
         ssr += r * r;
       }
       if (saturated) continue;

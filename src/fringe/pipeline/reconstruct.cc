@@ -115,25 +115,29 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
     wc.push_back(0.0);
     wf.push_back(4.0 * 2.0 / static_cast<double>(f.images.size()));
   }
-  const double limit = max_s * max_s / (sigma_intensity * sigma_intensity);
+  const float limit = static_cast<float>(max_s * max_s / (sigma_intensity * sigma_intensity));
   std::atomic<long> removed{0};
   const float nan = std::numeric_limits<float>::quiet_NaN();
+  const int cols = result->phase.cols;
   ParallelForRows(result->phase.rows, [&](int y0, int y1) {
+    std::vector<float> v(cols);
     long local = 0;
     for (int y = y0; y < y1; ++y) {
       uint8_t* valid = result->valid[y];
       float* phase = result->phase[y];
-      for (int x = 0; x < result->phase.cols; ++x) {
-        if (!valid[x]) continue;
-        bool ok = true;
-        for (size_t s = 0; s < coarse.size() && ok; ++s) {
-          const float bc = groups[coarse[s]].modulation(y, x);
-          const float bf = groups[fine[s]].modulation(y, x);
-          const double v = wc[s] / (static_cast<double>(bc) * bc) +
-                           wf[s] / (static_cast<double>(bf) * bf);
-          ok = v <= limit;  // false for B = 0 (v = inf) and NaN
+      std::fill(v.begin(), v.end(), 0.0f);
+      // v = max over steps of s²/σ_I²; B = 0 gives inf, NaN fails the test below.
+      for (size_t s = 0; s < coarse.size(); ++s) {
+        const float* bc = groups[coarse[s]].modulation[y];
+        const float* bf = groups[fine[s]].modulation[y];
+        const float c = static_cast<float>(wc[s]), f = static_cast<float>(wf[s]);
+        for (int x = 0; x < cols; ++x) {
+          const float step = c / (bc[x] * bc[x]) + f / (bf[x] * bf[x]);
+          v[x] = step > v[x] ? step : v[x];
         }
-        if (!ok) {
+      }
+      for (int x = 0; x < cols; ++x) {
+        if (valid[x] && !(v[x] <= limit)) {
           valid[x] = 0;
           phase[x] = nan;
           ++local;
@@ -275,25 +279,38 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       if (gray.inverted_images.empty()) GrayThreshold(images, plan_, finest, &threshold);
       const std::vector<cv::Mat> bits = Gather(images, gray.images);
       const std::vector<cv::Mat> inverted = Gather(images, gray.inverted_images);
-      out->gray = DecodeGrayCode(bits, inverted, threshold, options_.gray);
+      // Bit decisions within 2.5 σ_I of the threshold are ambiguous (one per pixel is
+      // tolerated, see GrayCodeOptions); the option is the floor in 8-bit grey levels.
+      GrayCodeOptions gray_options = options_.gray;
+      gray_options.min_contrast = static_cast<float>(
+          std::max(options_.gray.min_contrast * full_scale / 255.0, 2.5 * out->noise_sigma));
+      out->gray = DecodeGrayCode(bits, inverted, threshold, gray_options);
       const WrappedLevel level{finest.phase, finest.valid,
                                plan_.sinusoids[axis.finest_group].periods};
       *result = UnwrapWithGrayCode(level, out->gray, gray.bits, Extent(calibration_, axis.axis),
-                                   options_.gray);
+                                   gray_options);
     }
     out->low_confidence_pixels =
         ApplyUnwrapConfidence(plan_, axis, out->groups, out->noise_sigma,
                               options_.unwrap_confidence, result);
-    if (options_.repair_fringe_orders) {
-      const auto r = Clock::now();
-      out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
-      repair_ms += MsSince(r);
+    // Spatial consistency: a map where every pixel is confirmed by a neighbour direction
+    // (the usual case) needs neither repair nor removal; otherwise repair what a majority of
+    // neighbours can fix, then drop what is still unconfirmed.
+    const auto r = Clock::now();
+    const long unconfirmed =
+        FindOrderOutliers(&result->phase, result->valid, &out->unconfirmed, options_.outliers);
+    out->repair = {};
+    out->order_outliers = 0;
+    if (unconfirmed > 0) {
+      if (options_.repair_fringe_orders) {
+        out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
+      }
+      if (options_.remove_order_outliers) {
+        out->order_outliers =
+            RemoveOrderOutliers(&result->phase, &result->valid, options_.outliers);
+      }
     }
-    if (options_.remove_order_outliers) {
-      const auto r = Clock::now();
-      out->order_outliers = RemoveOrderOutliers(&result->phase, &result->valid, options_.outliers);
-      repair_ms += MsSince(r);
-    }
+    repair_ms += MsSince(r);
   }
   out->times.repair_ms = repair_ms;
   out->times.unwrap_ms = MsSince(t) - repair_ms;

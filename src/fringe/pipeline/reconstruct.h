@@ -35,6 +35,8 @@ struct ReconstructOptions {
   double min_modulation_8bit = 3.0;
   PhaseShiftOptions phase;          ///< min_modulation is set from min_modulation_8bit.
   HierarchicalOptions hierarchical;
+  /// min_contrast is a floor in 8-bit grey levels (scaled for 16-bit); the contrast used is
+  /// at least 2.5 σ_I.
   GrayCodeOptions gray;
   /// Sensor noise σ_I per sample, input units; <= 0: measured from the scan (fit residuals
   /// when a frequency has >= 4 shifts, else phase roughness).
@@ -73,6 +75,7 @@ struct Reconstruction {
   UnwrappedPhase absolute;           ///< of the primary axis.
   UnwrappedPhase absolute_secondary; ///< of the second axis when decoded.
   GrayCodeDecode gray;               ///< when the Gray-code method ran.
+  cv::Mat_<uint8_t> unconfirmed;     ///< fringe orders no neighbour confirmed (before repair).
   OrderConsistencySummary repair;
   double noise_sigma = 0.0;        ///< σ_I used for validity (measured or given), input units.
   long low_confidence_pixels = 0;  ///< invalidated by the unwrapping-confidence test.

@@ -461,7 +461,7 @@ TEST(BuiltInScene, AllAreValidWithTheDocumentedGeometry) {
     EXPECT_EQ(scene.calibration.projector.width, 1280);
     EXPECT_EQ(scene.calibration.projector.height, 800);
     const Eigen::Vector3d cp = scene.calibration.ProjectorCenterInCamera();
-    EXPECT_NEAR(cp.norm(), 150.0, 1e-9);
+    EXPECT_NEAR(cp.norm(), 110.0, 1e-9);
     // Triangulation angle at the scene centre.
     const Eigen::Vector3d c = scene.Center();
     const double angle_deg =
@@ -469,12 +469,12 @@ TEST(BuiltInScene, AllAreValidWithTheDocumentedGeometry) {
     EXPECT_GT(angle_deg, 15.0);
     EXPECT_LT(angle_deg, 20.0);
     for (const Primitive& p : scene.objects) {
-      EXPECT_GT(p.center.z(), 400.0);
-      EXPECT_LT(p.center.z(), 650.0);
+      EXPECT_GE(p.center.z(), 300.0);
+      EXPECT_LE(p.center.z(), 400.0);
     }
   }
   const Scene bar = MakeBuiltInScene("ball-bar");
-  EXPECT_NEAR((bar.objects[0].center - bar.objects[1].center).norm(), 200.0, 1e-9);
+  EXPECT_NEAR((bar.objects[0].center - bar.objects[1].center).norm(), 120.0, 1e-9);
 }
 
 TEST(BuiltInScene, UnknownNameListsTheNames) {

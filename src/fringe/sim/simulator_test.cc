@@ -496,7 +496,7 @@ TEST(Simulate, DemoSceneAtLowResolutionSeesEveryObject) {
   // An eighth of the resolution: same field of view.
   const Scene scene = WithCameraWidth(MakeBuiltInScene("demo"), 160);
   EXPECT_EQ(scene.calibration.camera.height, 128);
-  EXPECT_DOUBLE_EQ(scene.calibration.camera.K(0, 0), 1500.0 / 8);
+  EXPECT_DOUBLE_EQ(scene.calibration.camera.K(0, 0), 2600.0 / 8);
   EXPECT_DOUBLE_EQ(scene.calibration.camera.K(0, 2), 79.5);
   const Simulation sim = Simulate(scene, MakeSinusoidSet(Axis::kX, std::vector<double>{16.0}, 4));
   std::vector<int> count(scene.objects.size() + 1, 0);

@@ -3,6 +3,7 @@
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -19,64 +20,65 @@ bool OrderOutlierOptions::IsValid(std::string* why) const {
   return true;
 }
 
-long RemoveOrderOutliers(cv::Mat_<float>* phase,
-                         cv::Mat_<uint8_t>* valid,
-                         const OrderOutlierOptions& options) {
-  FRINGE_CHECK(phase != nullptr && valid != nullptr) << "RemoveOrderOutliers: null map";
-  FRINGE_CHECK(!phase->empty()) << "RemoveOrderOutliers: empty phase map";
+long FindOrderOutliers(cv::Mat_<float>* phase,
+                       const cv::Mat_<uint8_t>& valid_map,
+                       cv::Mat_<uint8_t>* unconfirmed,
+                       const OrderOutlierOptions& options) {
+  const cv::Mat_<uint8_t>* valid = &valid_map;
+  FRINGE_CHECK(unconfirmed != nullptr) << "FindOrderOutliers: null output mask";
+  FRINGE_CHECK(phase != nullptr) << "order outliers: null map";
+  FRINGE_CHECK(!phase->empty()) << "order outliers: empty phase map";
   FRINGE_CHECK(phase->size() == valid->size())
-      << "RemoveOrderOutliers: phase " << phase->cols << "x" << phase->rows << " but valid "
+      << "order outliers: phase " << phase->cols << "x" << phase->rows << " but valid "
       << valid->cols << "x" << valid->rows;
   std::string why;
-  FRINGE_CHECK(options.IsValid(&why)) << "RemoveOrderOutliers: " << why;
+  FRINGE_CHECK(options.IsValid(&why)) << "order outliers: " << why;
 
   const int rows = phase->rows, cols = phase->cols;
-  // Decisions on a copy of the entry state; invalid pixels are NaN there, so a direction
-  // with an invalid member yields NaN and is not usable.
-  cv::Mat_<float> in(rows, cols);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  // Pass 1: invalid pixels carry NaN, so a direction with an invalid member yields NaN.
   ParallelForRows(rows, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
-      const float* p = (*phase)[y];
+      float* p = (*phase)[y];
       const uint8_t* v = (*valid)[y];
-      float* o = in[y];
-      for (int x = 0; x < cols; ++x) o[x] = v[x] ? p[x] : std::numeric_limits<float>::quiet_NaN();
+      for (int x = 0; x < cols; ++x) p[x] = v[x] ? p[x] : nan;
     }
   });
+  // Pass 2: decisions on the map as it is now (read only), into a removal mask.
   static constexpr int kDirections[8][2] = {{-1, -1}, {-1, 0}, {-1, 1}, {0, -1},
                                             {0, 1},   {1, -1}, {1, 0},  {1, 1}};
   const float tolerance = options.tolerance_rad;
-  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const float inf = std::numeric_limits<float>::infinity();
+  cv::Mat_<uint8_t>& remove = *unconfirmed;
+  remove.create(rows, cols);
   std::atomic<long> removed{0};
   ParallelForRows(rows, [&](int y0, int y1) {
-    std::vector<uint8_t> usable(cols), confirmed(cols);
+    // best[x]: smallest |Φ(p) - extrapolation| over the usable directions (inf: none).
+    std::vector<float> best(cols);
     long local = 0;
     for (int y = y0; y < y1; ++y) {
-      std::fill(usable.begin(), usable.end(), 0);
-      std::fill(confirmed.begin(), confirmed.end(), 0);
-      const float* c = in[y];
+      std::fill(best.begin(), best.end(), inf);
+      const float* c = (*phase)[y];
+      float* b = best.data();
       for (const auto& d : kDirections) {
-        const int y_1 = y + d[0], y_2 = y + 2 * d[0];
+        const int y_2 = y + 2 * d[0];
         if (y_2 < 0 || y_2 >= rows) continue;
-        const float* r1 = in[y_1];
-        const float* r2 = in[y_2];
+        const float* r1 = (*phase)[y + d[0]] + d[1];
+        const float* r2 = (*phase)[y_2] + 2 * d[1];
         const int x_begin = std::max(0, -2 * d[1]);
         const int x_end = std::min(cols, cols - 2 * d[1]);
         for (int x = x_begin; x < x_end; ++x) {
-          const float e = c[x] - (2.0f * r1[x + d[1]] - r2[x + 2 * d[1]]);
-          const bool finite = e == e;  // NaN when any member is invalid
-          usable[x] |= finite;
-          confirmed[x] |= finite && std::abs(e) < tolerance;
+          const float e = std::abs(c[x] - (2.0f * r1[x] - r2[x]));
+          b[x] = e < b[x] ? e : b[x];  // NaN compares false: unusable directions drop out
         }
       }
-      float* p = (*phase)[y];
-      uint8_t* v = (*valid)[y];
+      uint8_t* out = remove[y];
+      const uint8_t* v = (*valid)[y];
       for (int x = 0; x < cols; ++x) {
-        if (!v[x] || confirmed[x]) continue;
-        if (usable[x] || options.drop_unverifiable) {
-          v[x] = 0;
-          p[x] = nan;
-          ++local;
-        }
+        const bool usable = best[x] < inf;
+        const bool drop = v[x] && !(best[x] < tolerance) && (usable || options.drop_unverifiable);
+        out[x] = drop ? 1 : 0;
+        local += drop ? 1 : 0;
       }
     }
     removed += local;
@@ -84,4 +86,25 @@ long RemoveOrderOutliers(cv::Mat_<float>* phase,
   return removed.load();
 }
 
+long RemoveOrderOutliers(cv::Mat_<float>* phase,
+                         cv::Mat_<uint8_t>* valid,
+                         const OrderOutlierOptions& options) {
+  FRINGE_CHECK(phase != nullptr && valid != nullptr) << "RemoveOrderOutliers: null map";
+  cv::Mat_<uint8_t> remove;
+  const long removed = FindOrderOutliers(phase, *valid, &remove, options);
+  if (removed == 0) return 0;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const int cols = phase->cols;
+  ParallelForRows(phase->rows, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      float* p = (*phase)[y];
+      uint8_t* v = (*valid)[y];
+      const uint8_t* r = remove[y];
+      for (int x = 0; x < cols; ++x) {
+        if (r[x]) v[x] = 0, p[x] = nan;
+      }
+    }
+  });
+  return removed;
+}
 }  // namespace fringe

@@ -26,7 +26,16 @@ struct OrderOutlierOptions {
   bool IsValid(std::string* why) const;
 };
 
-/// Invalidates (NaN, valid = 0) the unconfirmed pixels of an absolute phase map in place;
+/// Marks in `unconfirmed` (H×W, 1 = would be removed) the valid pixels RemoveOrderOutliers
+/// would invalidate, and returns how many; sets NaN wherever valid = 0 but changes nothing
+/// else. A clean map (0) needs neither repair nor removal.
+long FindOrderOutliers(cv::Mat_<float>* phase,
+                       const cv::Mat_<uint8_t>& valid,
+                       cv::Mat_<uint8_t>* unconfirmed,
+                       const OrderOutlierOptions& options = {});
+
+/// Invalidates (NaN, valid = 0) the unconfirmed pixels of an absolute phase map in place (and
+/// sets NaN wherever valid = 0);
 /// returns how many. `phase` H×W radians, `valid` H×W 0/1. Deterministic (decisions read
 /// the map as it was on entry). Throws InvalidArgumentError for null/empty/mismatched maps
 /// or invalid options.
