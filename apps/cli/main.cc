@@ -142,6 +142,8 @@ int main(int argc, char** argv) {
                    "drop pixels whose fringe-order decision fails with probability above "
                    "erfc(this), from their modulation and the sensor noise (0 = keep all)")
       ->capture_default_str();
+  reconstruct->add_option("--max-point-noise", reconstruct_job.options.max_point_sigma_mm,
+                          "drop points whose predicted depth noise exceeds this, mm (0 = keep)");
   reconstruct->add_option("--noise-sigma", reconstruct_job.options.noise_sigma,
                           "sensor noise per sample, grey levels (default: measured)");
   reconstruct->add_flag("--no-repair", no_repair, "skip the fringe-order consistency pass");

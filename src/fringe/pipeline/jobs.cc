@@ -190,6 +190,8 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
       {"noise_sigma", r.noise_sigma},
       {"low_confidence_pixels", r.low_confidence_pixels},
       {"order_outliers", r.order_outliers},
+      {"grown_pixels", r.grown_pixels},
+      {"noisy_points", r.noisy_points},
       {"depth", DepthJson(r)},
       {"times", TimesJson(r.times)},
       {"wall_ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -

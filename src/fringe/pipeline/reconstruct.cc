@@ -160,6 +160,9 @@ bool ReconstructOptions::IsValid(std::string* why) const {
     return fail("min_modulation_8bit must be finite and >= 0");
   }
   if (!std::isfinite(noise_sigma)) return fail("noise_sigma must be finite");
+  if (!(max_point_sigma_mm >= 0.0) || !std::isfinite(max_point_sigma_mm)) {
+    return fail("max_point_sigma_mm must be finite and >= 0");
+  }
   if (!(unwrap_confidence >= 0.0) || !std::isfinite(unwrap_confidence)) {
     return fail("unwrap_confidence must be finite and >= 0");
   }
@@ -169,6 +172,7 @@ bool ReconstructOptions::IsValid(std::string* why) const {
   if (!gray.IsValid(&inner)) return fail("gray: " + inner);
   if (!consistency.IsValid(&inner)) return fail("consistency: " + inner);
   if (!outliers.IsValid(&inner)) return fail("outliers: " + inner);
+  if (!growth.IsValid(&inner)) return fail("growth: " + inner);
   if (!triangulation.IsValid(&inner)) return fail("triangulation: " + inner);
   return true;
 }
@@ -293,6 +297,13 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
     out->low_confidence_pixels =
         ApplyUnwrapConfidence(plan_, axis, out->groups, out->noise_sigma,
                               options_.unwrap_confidence, result);
+    if (out->low_confidence_pixels > 0 || axis.method == UnwrapMethod::kGrayCode) {
+      const WrappedPhase& finest = out->groups[axis.finest_group];
+      out->grown_pixels = GrowFringeOrders(finest.phase, finest.valid, &result->phase,
+                                           &result->valid, options_.growth);
+    } else {
+      out->grown_pixels = 0;
+    }
     // Spatial consistency: a map where every pixel is confirmed by a neighbour direction
     // (the usual case) needs neither repair nor removal; otherwise repair what a majority of
     // neighbours can fix, then drop what is still unconfirmed.
@@ -333,6 +344,25 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
                          &out->valid);
   } else {
     triangulator_->Triangulate(out->projector_coord, out->absolute.valid, &out->xyz, &out->valid);
+  }
+  if (options_.max_point_sigma_mm > 0.0) {
+    // σ_r = |dr/du|·σ_u, σ_u = (extent/periods)·sqrt(2/N)·σ_I/(2π·B) with the measured B.
+    const cv::Mat_<float> sigma =
+        PredictRangeSigma(*this, out->xyz, out->groups[primary.finest_group].modulation,
+                          out->noise_sigma);
+    const float limit = static_cast<float>(options_.max_point_sigma_mm);
+    const float nan = std::numeric_limits<float>::quiet_NaN();
+    long dropped = 0;
+    for (int y = 0; y < out->xyz.rows; ++y) {
+      for (int x = 0; x < out->xyz.cols; ++x) {
+        if (out->valid(y, x) && !(sigma(y, x) <= limit)) {
+          out->valid(y, x) = 0;
+          out->xyz(y, x) = cv::Vec3f(nan, nan, nan);
+          ++dropped;
+        }
+      }
+    }
+    out->noisy_points = dropped;
   }
   out->times.triangulate_ms = MsSince(t);
   bar.Advance();

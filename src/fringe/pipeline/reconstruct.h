@@ -13,6 +13,7 @@
 #include "fringe/pipeline/scan_plan.h"
 #include "fringe/unwrap/gray_code.h"
 #include "fringe/unwrap/order_consistency.h"
+#include "fringe/unwrap/order_growth.h"
 #include "fringe/unwrap/order_outliers.h"
 #include "fringe/unwrap/temporal.h"
 
@@ -45,11 +46,19 @@ struct ReconstructOptions {
   /// noise law) exceeds π/(√2·unwrap_confidence) are invalid: their pixel-wise failure
   /// probability erfc(unwrap_confidence) is too high to trust. 0 disables the test.
   double unwrap_confidence = 2.0;
+  /// Give the pixels dropped by the confidence test their fringe order from unwrapped
+  /// neighbours when a smooth surface predicts it unambiguously (see order_growth.h).
+  OrderGrowthOptions growth;
   bool repair_fringe_orders = true;  ///< run the spatial consistency pass.
   OrderConsistencyOptions consistency;
   bool remove_order_outliers = true;  ///< drop pixels no neighbour direction confirms.
   OrderOutlierOptions outliers;
   TriangulatorOptions triangulation;
+  /// > 0: drop points whose predicted along-ray noise σ_r (noise law with the measured B and
+  /// σ_I, exact triangulation derivative) exceeds this, mm. 0 (default): keep them; their
+  /// noise is what the law predicts, but at grazing illumination it can exceed a scanner's
+  /// outlier limit.
+  double max_point_sigma_mm = 0.0;
   /// With both axes decoded, triangulate from column and row by least squares (slower)
   /// instead of from the column alone.
   bool use_both_axes = false;
@@ -80,6 +89,8 @@ struct Reconstruction {
   double noise_sigma = 0.0;        ///< σ_I used for validity (measured or given), input units.
   long low_confidence_pixels = 0;  ///< invalidated by the unwrapping-confidence test.
   long order_outliers = 0;         ///< invalidated as unconfirmed fringe orders.
+  long grown_pixels = 0;           ///< fringe orders taken from neighbours.
+  long noisy_points = 0;           ///< dropped by max_point_sigma_mm.
   StageTimes times;
   long points = 0;
   int bit_depth = 8;
