@@ -92,7 +92,10 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
                            const std::vector<WrappedPhase>& groups,
                            double sigma_intensity,
                            double confidence,
-                           UnwrappedPhase* result) {
+                           UnwrappedPhase* result,
+                           cv::Mat_<uint8_t>* removed_mask) {
+  removed_mask->create(result->phase.size());
+  removed_mask->setTo(0);
   if (!(confidence > 0.0) || !(sigma_intensity > 0.0)) return 0;
   const double max_s = std::numbers::pi / (std::sqrt(2.0) * confidence);
   // Per step: the groups and the weights of their 1/B² in s²/σ_I².
@@ -125,6 +128,7 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
     for (int y = y0; y < y1; ++y) {
       uint8_t* valid = result->valid[y];
       float* phase = result->phase[y];
+      uint8_t* removed_row = (*removed_mask)[y];
       std::fill(v.begin(), v.end(), 0.0f);
       // v = max over steps of s²/σ_I²; B = 0 gives inf, NaN fails the test below.
       for (size_t s = 0; s < coarse.size(); ++s) {
@@ -140,6 +144,7 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
         if (valid[x] && !(v[x] <= limit)) {
           valid[x] = 0;
           phase[x] = nan;
+          removed_row[x] = 1;
           ++local;
         }
       }
@@ -294,12 +299,28 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       *result = UnwrapWithGrayCode(level, out->gray, gray.bits, Extent(calibration_, axis.axis),
                                    gray_options);
     }
+    cv::Mat_<uint8_t> low_confidence;
     out->low_confidence_pixels =
         ApplyUnwrapConfidence(plan_, axis, out->groups, out->noise_sigma,
-                              options_.unwrap_confidence, result);
+                              options_.unwrap_confidence, result, &low_confidence);
     if (out->low_confidence_pixels > 0 || axis.method == UnwrapMethod::kGrayCode) {
+      // Candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
+      // s = sqrt(2/N)·σ_I, and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; their
+      // phase noise is then below 0.2 rad, far inside the growth tolerance.
       const WrappedPhase& finest = out->groups[axis.finest_group];
-      out->grown_pixels = GrowFringeOrders(finest.phase, finest.valid, &result->phase,
+      const double steps = static_cast<double>(plan_.sinusoids[axis.finest_group].images.size());
+      // At least 3x the validity threshold too: grown pixels keep the noise of their own B.
+      const float min_b = static_cast<float>(std::max(
+          5.0 * std::sqrt(2.0 / steps) * out->noise_sigma, 3.0 * phase_options.min_modulation));
+      // Only pixels whose temporal decision was the problem: dropped by the confidence test,
+      // or (Gray code) with an undecodable code but a valid phase.
+      cv::Mat_<uint8_t> undecided = low_confidence;
+      if (axis.method == UnwrapMethod::kGrayCode) {
+        cv::Mat_<uint8_t> no_code = (out->gray.valid == 0) & finest.valid;
+        cv::bitwise_or(undecided, no_code, undecided);
+      }
+      cv::Mat_<uint8_t> candidates = (finest.modulation > min_b) & undecided;
+      out->grown_pixels = GrowFringeOrders(finest.phase, candidates, &result->phase,
                                            &result->valid, options_.growth);
     } else {
       out->grown_pixels = 0;
