@@ -93,7 +93,7 @@ def time_fringe(build, scan_dir, repetitions):
     binary = build / "bench" / "pipeline_benchmark"
     env = dict(os.environ, FRINGE_BENCH_SCAN=str(scan_dir / "scan.json"))
     out = subprocess.run(
-        [str(binary), "--benchmark_filter=BM_Reconstruct_4step_1_8_64/repair:1",
+        [str(binary), "--benchmark_filter=BM_Reconstruct_4step_1_8_64/majority_repair:0",
          f"--benchmark_repetitions={repetitions}", "--benchmark_format=json"],
         env=env, check=True, capture_output=True, text=True).stdout
     runs = [b for b in json.loads(out)["benchmarks"] if b.get("run_type") == "iteration"]

@@ -69,7 +69,12 @@ void BM_Reconstruct_4step_1_8_64(benchmark::State& state) {
   static const Frame frame = LoadFrame({1, 8, 64}, 4, 0);
   Run(state, frame, state.range(0) != 0);
 }
-BENCHMARK(BM_Reconstruct_4step_1_8_64)->Arg(1)->Arg(0)->ArgName("repair")->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_Reconstruct_4step_1_8_64)
+    ->Arg(0)
+    ->Arg(1)
+    ->ArgName("majority_repair")
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_Reconstruct_12step_32_gray(benchmark::State& state) {
   if (std::getenv("FRINGE_BENCH_SCAN")) {

@@ -31,7 +31,8 @@ struct PatternFlags {
     app->add_option("--axis", axis, "fringe axis: x (vertical fringes), y, or xy")
         ->check(CLI::IsMember({"x", "y", "xy"}))
         ->capture_default_str();
-    app->add_option("--gray", gray,
+    app->add_option("--gray",
+                    gray,
                     "Gray code: none, complementary (2^bits = 2 x finest periods) or a bit count")
         ->capture_default_str();
     app->add_flag("--gray-inverted", inverted, "follow each Gray image by its inverse");
@@ -106,12 +107,14 @@ int main(int argc, char** argv) {
   simulate->add_option("--scene", simulate_job.scene, "built-in scene name or scene JSON file")
       ->capture_default_str();
   simulate_flags.Add(simulate);
-  simulate->add_option("--noise", simulate_job.noise_sigma_dn,
+  simulate->add_option("--noise",
+                       simulate_job.noise_sigma_dn,
                        "Gaussian sensor noise sigma, grey levels (default: the scene's)");
   simulate->add_option("--bit-depth", simulate_job.bit_depth, "8 or 16 (default: the scene's)")
       ->check(CLI::IsMember({0, 8, 16}));
   simulate->add_option("--seed", simulate_job.seed, "noise seed (default: the scene's)");
-  simulate->add_option("--camera-width", simulate_job.camera_width,
+  simulate->add_option("--camera-width",
+                       simulate_job.camera_width,
                        "rescale the scene's camera to this width (same field of view)");
   simulate->add_option("-o,--output", simulate_out, "output folder")->required();
 
@@ -119,9 +122,8 @@ int main(int argc, char** argv) {
   fringe::ReconstructJob reconstruct_job;
   std::string scan_path, cloud_path, xyz_path, report_path, calib_path, previews_path;
   std::string unwrap_name = "auto";
-  bool ascii = false, no_repair = false, no_normals = false, both_axes = false;
-  CLI::App* reconstruct =
-      app.add_subcommand("reconstruct", "scan.json in, metric point cloud out");
+  bool ascii = false, majority_repair = false, no_normals = false, both_axes = false;
+  CLI::App* reconstruct = app.add_subcommand("reconstruct", "scan.json in, metric point cloud out");
   reconstruct->add_option("scan", scan_path, "fringe-scan/1 manifest")
       ->required()
       ->check(CLI::ExistingFile);
@@ -134,21 +136,27 @@ int main(int argc, char** argv) {
       ->check(CLI::IsMember({"auto", "hierarchical", "gray"}))
       ->capture_default_str();
   reconstruct
-      ->add_option("--min-modulation", reconstruct_job.options.min_modulation_8bit,
+      ->add_option("--min-modulation",
+                   reconstruct_job.options.min_modulation_8bit,
                    "fringe modulation threshold, 8-bit grey levels (scaled for 16-bit)")
       ->capture_default_str();
   reconstruct
-      ->add_option("--unwrap-confidence", reconstruct_job.options.unwrap_confidence,
+      ->add_option("--unwrap-confidence",
+                   reconstruct_job.options.unwrap_confidence,
                    "drop pixels whose fringe-order decision fails with probability above "
                    "erfc(this), from their modulation and the sensor noise (0 = keep all)")
       ->capture_default_str();
-  reconstruct->add_option("--max-point-noise", reconstruct_job.options.max_point_sigma_mm,
+  reconstruct->add_option("--max-point-noise",
+                          reconstruct_job.options.max_point_sigma_mm,
                           "drop points whose predicted depth noise exceeds this, mm (0 = keep)");
-  reconstruct->add_option("--noise-sigma", reconstruct_job.options.noise_sigma,
+  reconstruct->add_option("--noise-sigma",
+                          reconstruct_job.options.noise_sigma,
                           "sensor noise per sample, grey levels (default: measured)");
-  reconstruct->add_flag("--no-repair", no_repair, "skip the fringe-order consistency pass");
-  reconstruct->add_flag("--both-axes", both_axes,
-                        "triangulate from projector column and row when both are coded");
+  reconstruct->add_flag("--majority-repair",
+                        majority_repair,
+                        "also repair contradicted fringe orders by neighbour majority vote");
+  reconstruct->add_flag(
+      "--both-axes", both_axes, "triangulate from projector column and row when both are coded");
   reconstruct->add_flag("--ascii", ascii, "write ASCII PLY instead of binary");
   reconstruct->add_flag("--no-normals", no_normals, "leave normals out of the PLY");
 
@@ -213,7 +221,7 @@ int main(int argc, char** argv) {
           ascii ? fringe::PlyFormat::kAscii : fringe::PlyFormat::kBinaryLittleEndian;
       reconstruct_job.normals = !no_normals;
       reconstruct_job.options.unwrap = fringe::ParseUnwrapMethod(unwrap_name);
-      reconstruct_job.options.repair_fringe_orders = !no_repair;
+      reconstruct_job.options.repair_fringe_orders = majority_repair;
       reconstruct_job.options.use_both_axes = both_axes;
       Print(fringe::RunReconstructJob(reconstruct_job, progress), json);
     } else if (*evaluate) {

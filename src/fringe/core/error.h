@@ -88,25 +88,24 @@ std::string FormatValues(const A& a, const B& b) {
 }  // namespace fringe
 
 // The switch wrapper makes the macros safe inside un-braced if/else.
-#define FRINGE_CHECK_AS(ErrorType, condition)          \
-  switch (0)                                           \
-  case 0:                                              \
-  default:                                             \
-    if (condition) {                                   \
-    } else                                             \
+#define FRINGE_CHECK_AS(ErrorType, condition) \
+  switch (0)                                  \
+  case 0:                                     \
+  default:                                    \
+    if (condition) {                          \
+    } else                                    \
       ::fringe::internal::ErrorStream<ErrorType>(#condition, std::string())
 
 #define FRINGE_CHECK(condition) FRINGE_CHECK_AS(::fringe::InvalidArgumentError, condition)
 
-#define FRINGE_CHECK_OP_AS(ErrorType, op, a, b)                                    \
-  switch (0)                                                                       \
-  case 0:                                                                          \
-  default:                                                                         \
-    if (const auto fringe_ab_ = std::make_pair((a), (b));                          \
-        fringe_ab_.first op fringe_ab_.second) {                                   \
-    } else                                                                         \
-      ::fringe::internal::ErrorStream<ErrorType>(                                  \
-          #a " " #op " " #b,                                                       \
+#define FRINGE_CHECK_OP_AS(ErrorType, op, a, b)                                                    \
+  switch (0)                                                                                       \
+  case 0:                                                                                          \
+  default:                                                                                         \
+    if (const auto fringe_ab_ = std::make_pair((a), (b)); fringe_ab_.first op fringe_ab_.second) { \
+    } else                                                                                         \
+      ::fringe::internal::ErrorStream<ErrorType>(                                                  \
+          #a " " #op " " #b,                                                                       \
           ::fringe::internal::FormatValues(fringe_ab_.first, fringe_ab_.second))
 
 #define FRINGE_CHECK_EQ(a, b) FRINGE_CHECK_OP_AS(::fringe::InvalidArgumentError, ==, a, b)

@@ -43,8 +43,8 @@ cv::Mat ColorizeMap(const cv::Mat& map, const cv::Mat& valid, double lo, double 
   for (int y = 0; y < values.rows; ++y)
     for (int x = 0; x < values.cols; ++x)
       if (usable(y, x))
-        scaled(y, x) = cv::saturate_cast<uint8_t>((std::clamp<double>(values(y, x), lo, hi) - lo) *
-                                                  scale);
+        scaled(y, x) =
+            cv::saturate_cast<uint8_t>((std::clamp<double>(values(y, x), lo, hi) - lo) * scale);
   cv::Mat colour;
   cv::applyColorMap(scaled, colour, cv::COLORMAP_TURBO);
   for (int y = 0; y < values.rows; ++y)

@@ -22,13 +22,13 @@ enum class Axis { kX, kY };
 /// What one projector image shows. Only the fields of its `kind` are meaningful.
 struct PatternSpec {
   PatternKind kind = PatternKind::kFlat;
-  Axis axis = Axis::kX;      ///< sinusoid, gray: direction the value varies along.
-  double periods = 1.0;      ///< sinusoid: periods across the projector width (or height).
-  double shift = 0.0;        ///< sinusoid: phase shift, radians.
-  int bit = 0;               ///< gray: 0 = most significant bit.
-  int bits = 1;              ///< gray: number of bits; 2^bits stripes across the projector.
-  bool inverted = false;     ///< gray: shows the complement of the bit.
-  double level = 1.0;        ///< flat: value in [0, 1].
+  Axis axis = Axis::kX;   ///< sinusoid, gray: direction the value varies along.
+  double periods = 1.0;   ///< sinusoid: periods across the projector width (or height).
+  double shift = 0.0;     ///< sinusoid: phase shift, radians.
+  int bit = 0;            ///< gray: 0 = most significant bit.
+  int bits = 1;           ///< gray: number of bits; 2^bits stripes across the projector.
+  bool inverted = false;  ///< gray: shows the complement of the bit.
+  double level = 1.0;     ///< flat: value in [0, 1].
 
   static PatternSpec Sinusoid(Axis axis, double periods, double shift);
   static PatternSpec Gray(Axis axis, int bit, int bits, bool inverted = false);
@@ -57,7 +57,9 @@ cv::Mat_<float> RenderPattern(const PatternSpec& spec, int width, int height);
 
 /// The pattern as an 8-bit image, value·255 rounded, after gamma pre-compensation:
 /// out = round(255·value^(1/gamma)) (gamma = 1: none).
-cv::Mat_<uint8_t> RenderPattern8(const PatternSpec& spec, int width, int height,
+cv::Mat_<uint8_t> RenderPattern8(const PatternSpec& spec,
+                                 int width,
+                                 int height,
                                  double gamma = 1.0);
 
 /// `steps` equally shifted sinusoids (shift_k = 2πk/steps) for each entry of `periods`,

@@ -32,8 +32,7 @@ std::vector<PatternSpec> MakePatternSet(const PatternSetOptions& options) {
     if (options.gray_bits != 0) {
       double finest = 0.0;
       for (double p : options.periods) finest = std::max(finest, p);
-      const int bits =
-          options.gray_bits == -1 ? ComplementaryGrayBits(finest) : options.gray_bits;
+      const int bits = options.gray_bits == -1 ? ComplementaryGrayBits(finest) : options.gray_bits;
       const auto gray = MakeGrayCodeSet(axis, bits, options.gray_inverted);
       patterns.insert(patterns.end(), gray.begin(), gray.end());
     }

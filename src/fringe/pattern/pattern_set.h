@@ -10,9 +10,9 @@
 namespace fringe {
 
 struct PatternSetOptions {
-  std::vector<Axis> axes = {Axis::kX};    ///< x = vertical fringes (coded by column).
+  std::vector<Axis> axes = {Axis::kX};       ///< x = vertical fringes (coded by column).
   std::vector<double> periods = {1, 8, 64};  ///< sinusoid frequencies, periods per width.
-  int steps = 4;                          ///< phase shifts per frequency, 2π/steps apart.
+  int steps = 4;                             ///< phase shifts per frequency, 2π/steps apart.
   /// Gray-code bits: 0 = none, -1 = the complementary Gray code of the finest frequency
   /// (2^bits = 2·periods), > 0 = that many bits.
   int gray_bits = 0;

@@ -47,7 +47,8 @@ FitResiduals MeasureFitResiduals(std::span<const cv::Mat> frames,
   double sum_variance = 0.0;
   std::vector<double> ratios;
   std::vector<double> cos_shift(n), sin_shift(n);
-  for (size_t k = 0; k < n; ++k) cos_shift[k] = std::cos(shifts[k]), sin_shift[k] = std::sin(shifts[k]);
+  for (size_t k = 0; k < n; ++k)
+    cos_shift[k] = std::cos(shifts[k]), sin_shift[k] = std::sin(shifts[k]);
   for (int y = 0; y < phase.phase.rows; y += stride) {
     for (int x = 0; x < phase.phase.cols; x += stride) {
       const double b = phase.modulation(y, x);

@@ -62,9 +62,8 @@ Scene LoadScene(const std::string& name) {
   if (fs::exists(name)) return ReadSceneJson(name);
   std::ostringstream names;
   for (const std::string& builtin : BuiltInSceneNames()) names << " " << builtin;
-  FRINGE_THROW(InvalidArgumentError) << "scene \"" << name
-                                     << "\": neither a built-in scene (" << names.str()
-                                     << " ) nor an existing scene JSON file";
+  FRINGE_THROW(InvalidArgumentError) << "scene \"" << name << "\": neither a built-in scene ("
+                                     << names.str() << " ) nor an existing scene JSON file";
 }
 
 nlohmann::json TimesJson(const StageTimes& t) {
@@ -137,14 +136,15 @@ nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& pr
   const std::vector<PatternSpec> patterns = MakePatternSet(job.set);
   const Simulation simulation = Simulate(scene, patterns, {}, progress);
   WriteSimulation(scene, patterns, simulation, job.output);
-  return {{"scene", job.scene},
-          {"images", patterns.size()},
-          {"camera", {{"width", scene.calibration.camera.width},
-                      {"height", scene.calibration.camera.height}}},
-          {"noise_sigma_dn", scene.sensor.noise_sigma_dn},
-          {"bit_depth", scene.sensor.bit_depth},
-          {"lit_visible_pixels", cv::countNonZero(simulation.truth.lit_visible)},
-          {"scan", (job.output / "scan.json").string()}};
+  return {
+      {"scene", job.scene},
+      {"images", patterns.size()},
+      {"camera",
+       {{"width", scene.calibration.camera.width}, {"height", scene.calibration.camera.height}}},
+      {"noise_sigma_dn", scene.sensor.noise_sigma_dn},
+      {"bit_depth", scene.sensor.bit_depth},
+      {"lit_visible_pixels", cv::countNonZero(simulation.truth.lit_visible)},
+      {"scan", (job.output / "scan.json").string()}};
 }
 
 nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallback& progress) {
@@ -177,8 +177,8 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
       {"format", "fringe-report/1"},
       {"scan", job.scan.string()},
       {"images", scan.images.size()},
-      {"camera", {{"width", scan.calibration.camera.width},
-                  {"height", scan.calibration.camera.height}}},
+      {"camera",
+       {{"width", scan.calibration.camera.width}, {"height", scan.calibration.camera.height}}},
       {"bit_depth", r.bit_depth},
       {"decoding", reconstructor.plan().Describe()},
       {"points", r.points},
@@ -194,9 +194,8 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
       {"noisy_points", r.noisy_points},
       {"depth", DepthJson(r)},
       {"times", TimesJson(r.times)},
-      {"wall_ms", std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() -
-                                                            start)
-                      .count()},
+      {"wall_ms",
+       std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()},
   };
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();

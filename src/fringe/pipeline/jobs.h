@@ -17,21 +17,21 @@ namespace fringe {
 /// `fringe patterns`: projector images plus a scan.json template naming the captures.
 struct PatternsJob {
   PatternSetOptions set;
-  int width = 1280;    ///< projector pixels.
+  int width = 1280;  ///< projector pixels.
   int height = 800;
-  double gamma = 1.0;  ///< pre-compensation of the projector's response (1 = none).
+  double gamma = 1.0;            ///< pre-compensation of the projector's response (1 = none).
   std::filesystem::path output;  ///< folder; created.
 };
 nlohmann::json RunPatternsJob(const PatternsJob& job);
 
 /// `fringe simulate`: a virtual scan of a built-in scene or a scene JSON.
 struct SimulateJob {
-  std::string scene = "demo";       ///< built-in name or path to a scene JSON.
+  std::string scene = "demo";  ///< built-in name or path to a scene JSON.
   PatternSetOptions set;
-  double noise_sigma_dn = -1.0;     ///< < 0: the scene's own.
-  int bit_depth = 0;                ///< 0: the scene's own; else 8 or 16.
-  long seed = -1;                   ///< < 0: the scene's own.
-  int camera_width = 0;             ///< > 0: rescale the scene's camera to this width.
+  double noise_sigma_dn = -1.0;  ///< < 0: the scene's own.
+  int bit_depth = 0;             ///< 0: the scene's own; else 8 or 16.
+  long seed = -1;                ///< < 0: the scene's own.
+  int camera_width = 0;          ///< > 0: rescale the scene's camera to this width.
   std::filesystem::path output;
 };
 nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress = {});
@@ -42,10 +42,10 @@ struct ReconstructJob {
   std::filesystem::path calibration;  ///< empty: the manifest's.
   std::filesystem::path cloud;        ///< PLY; empty: none.
   PlyFormat ply_format = PlyFormat::kBinaryLittleEndian;
-  bool normals = true;                ///< write normals into the PLY.
-  std::filesystem::path xyz_map;      ///< 3-channel float32 TIFF; empty: none.
-  std::filesystem::path report;       ///< JSON; empty: none.
-  std::filesystem::path previews;     ///< folder for PNG previews; empty: none.
+  bool normals = true;             ///< write normals into the PLY.
+  std::filesystem::path xyz_map;   ///< 3-channel float32 TIFF; empty: none.
+  std::filesystem::path report;    ///< JSON; empty: none.
+  std::filesystem::path previews;  ///< folder for PNG previews; empty: none.
   ReconstructOptions options;
 };
 /// Returns the report (also written to job.report when set).
@@ -65,7 +65,7 @@ nlohmann::json RunEvaluateJob(const EvaluateJob& job, const ProgressCallback& pr
 /// `fringe demo`: simulate the built-in scene, reconstruct, evaluate; everything in `output`.
 struct DemoJob {
   std::filesystem::path output = "demo-out";
-  PatternSetOptions set;     ///< default 4-step x {1, 8, 64}.
+  PatternSetOptions set;  ///< default 4-step x {1, 8, 64}.
   double noise_sigma_dn = 1.0;
 };
 nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress = {});

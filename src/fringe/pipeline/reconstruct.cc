@@ -7,8 +7,8 @@
 
 #include <atomic>
 #include <chrono>
-#include <limits>
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <sstream>
 
@@ -51,7 +51,9 @@ void GrayThreshold(std::span<const cv::Mat> images,
 }
 
 // Φ·extent/(2π·periods): the projector coordinate an absolute phase stands for.
-void PhaseToProjector(const cv::Mat_<float>& phase, double extent, double periods,
+void PhaseToProjector(const cv::Mat_<float>& phase,
+                      double extent,
+                      double periods,
                       cv::Mat_<float>* coord) {
   coord->create(phase.size());
   const float scale = static_cast<float>(extent / (2.0 * std::numbers::pi * periods));
@@ -193,13 +195,10 @@ Reconstructor::Reconstructor(const Calibration& calibration,
   const ProjectorCoordinate coordinate = plan_.PrimaryAxis().axis == Axis::kX
                                              ? ProjectorCoordinate::kColumn
                                              : ProjectorCoordinate::kRow;
-  triangulator_ =
-      std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
+  triangulator_ = std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
 }
 
-int Reconstructor::primary_extent() const {
-  return Extent(calibration_, plan_.PrimaryAxis().axis);
-}
+int Reconstructor::primary_extent() const { return Extent(calibration_, plan_.PrimaryAxis().axis); }
 
 void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
                                 Reconstruction* out,
@@ -211,8 +210,8 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   for (size_t i = 0; i < images.size(); ++i) {
     FRINGE_CHECK(!images[i].empty()) << "image " << i << ": empty";
     FRINGE_CHECK(images[i].size() == size)
-        << "image " << i << ": size " << images[i].cols << "x" << images[i].rows
-        << ", expected " << size.width << "x" << size.height << " (the calibrated camera)";
+        << "image " << i << ": size " << images[i].cols << "x" << images[i].rows << ", expected "
+        << size.width << "x" << size.height << " (the calibrated camera)";
     FRINGE_CHECK(images[i].type() == CV_8UC1 || images[i].type() == CV_16UC1)
         << "image " << i << ": expected 8- or 16-bit single-channel pixels";
     FRINGE_CHECK_EQ(images[i].depth(), images[0].depth())
@@ -294,53 +293,56 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       gray_options.min_contrast = static_cast<float>(
           std::max(options_.gray.min_contrast * full_scale / 255.0, 2.5 * out->noise_sigma));
       out->gray = DecodeGrayCode(bits, inverted, threshold, gray_options);
-      const WrappedLevel level{finest.phase, finest.valid,
-                               plan_.sinusoids[axis.finest_group].periods};
-      *result = UnwrapWithGrayCode(level, out->gray, gray.bits, Extent(calibration_, axis.axis),
-                                   gray_options);
+      const WrappedLevel level{
+          finest.phase, finest.valid, plan_.sinusoids[axis.finest_group].periods};
+      *result = UnwrapWithGrayCode(
+          level, out->gray, gray.bits, Extent(calibration_, axis.axis), gray_options);
     }
     cv::Mat_<uint8_t> low_confidence;
-    out->low_confidence_pixels =
-        ApplyUnwrapConfidence(plan_, axis, out->groups, out->noise_sigma,
-                              options_.unwrap_confidence, result, &low_confidence);
-    if (out->low_confidence_pixels > 0 || axis.method == UnwrapMethod::kGrayCode) {
+    out->low_confidence_pixels = ApplyUnwrapConfidence(plan_,
+                                                       axis,
+                                                       out->groups,
+                                                       out->noise_sigma,
+                                                       options_.unwrap_confidence,
+                                                       result,
+                                                       &low_confidence);
+    // Spatial consistency. Pixels that no neighbour direction confirms are dropped; then the
+    // pixels whose fringe order was dropped or undecided (low confidence, contradicted by
+    // their neighbours, Gray code unreadable) take the order a smooth surface predicts from
+    // their unwrapped neighbours, when the prediction is unambiguous (order_growth.h).
+    const auto r = Clock::now();
+    long contradicted = 0;
+    const long unconfirmed = FindOrderOutliers(
+        &result->phase, result->valid, &out->unconfirmed, options_.outliers, &contradicted);
+    out->repair = {};
+    if (options_.repair_fringe_orders && contradicted > 0) {
+      out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
+      out->order_outliers =
+          FindOrderOutliers(&result->phase, result->valid, &out->unconfirmed, options_.outliers);
+    } else {
+      out->order_outliers = unconfirmed;
+    }
+    if (options_.remove_order_outliers && out->order_outliers > 0) {
+      InvalidatePixels(out->unconfirmed, &result->phase, &result->valid);
+    } else {
+      out->order_outliers = 0;
+    }
+    out->grown_pixels = 0;
+    if (options_.growth.max_layers > 0) {
       // Candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
-      // s = sqrt(2/N)·σ_I, and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; their
-      // phase noise is then below 0.2 rad, far inside the growth tolerance.
+      // s = sqrt(2/N)·σ_I and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; and at
+      // least 3x the validity threshold, since grown pixels keep the noise of their own B.
       const WrappedPhase& finest = out->groups[axis.finest_group];
       const double steps = static_cast<double>(plan_.sinusoids[axis.finest_group].images.size());
-      // At least 3x the validity threshold too: grown pixels keep the noise of their own B.
       const float min_b = static_cast<float>(std::max(
           5.0 * std::sqrt(2.0 / steps) * out->noise_sigma, 3.0 * phase_options.min_modulation));
-      // Only pixels whose temporal decision was the problem: dropped by the confidence test,
-      // or (Gray code) with an undecodable code but a valid phase.
-      cv::Mat_<uint8_t> undecided = low_confidence;
+      cv::Mat_<uint8_t> undecided = low_confidence | out->unconfirmed;
       if (axis.method == UnwrapMethod::kGrayCode) {
-        cv::Mat_<uint8_t> no_code = (out->gray.valid == 0) & finest.valid;
-        cv::bitwise_or(undecided, no_code, undecided);
+        cv::bitwise_or(undecided, (out->gray.valid == 0) & finest.valid, undecided);
       }
       cv::Mat_<uint8_t> candidates = (finest.modulation > min_b) & undecided;
-      out->grown_pixels = GrowFringeOrders(finest.phase, candidates, &result->phase,
-                                           &result->valid, options_.growth);
-    } else {
-      out->grown_pixels = 0;
-    }
-    // Spatial consistency: a map where every pixel is confirmed by a neighbour direction
-    // (the usual case) needs neither repair nor removal; otherwise repair what a majority of
-    // neighbours can fix, then drop what is still unconfirmed.
-    const auto r = Clock::now();
-    const long unconfirmed =
-        FindOrderOutliers(&result->phase, result->valid, &out->unconfirmed, options_.outliers);
-    out->repair = {};
-    out->order_outliers = 0;
-    if (unconfirmed > 0) {
-      if (options_.repair_fringe_orders) {
-        out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
-      }
-      if (options_.remove_order_outliers) {
-        out->order_outliers =
-            RemoveOrderOutliers(&result->phase, &result->valid, options_.outliers);
-      }
+      out->grown_pixels = GrowFringeOrders(
+          finest.phase, candidates, &result->phase, &result->valid, options_.growth);
     }
     repair_ms += MsSince(r);
   }
@@ -351,26 +353,32 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   // Geometry.
   t = Clock::now();
   const AxisPlan& primary = plan_.PrimaryAxis();
-  PhaseToProjector(out->absolute.phase, Extent(calibration_, primary.axis), out->absolute.periods,
+  PhaseToProjector(out->absolute.phase,
+                   Extent(calibration_, primary.axis),
+                   out->absolute.periods,
                    &out->projector_coord);
   if (options_.use_both_axes && plan_.axes.size() > 1) {
     cv::Mat_<float> secondary;
-    PhaseToProjector(out->absolute_secondary.phase, Extent(calibration_, plan_.axes[1].axis),
-                     out->absolute_secondary.periods, &secondary);
+    PhaseToProjector(out->absolute_secondary.phase,
+                     Extent(calibration_, plan_.axes[1].axis),
+                     out->absolute_secondary.periods,
+                     &secondary);
     cv::Mat_<uint8_t> both;
     cv::bitwise_and(out->absolute.valid, out->absolute_secondary.valid, both);
     const bool x_first = primary.axis == Axis::kX;
-    TriangulateColumnRow(calibration_, x_first ? out->projector_coord : secondary,
-                         x_first ? secondary : out->projector_coord, both, &out->xyz,
+    TriangulateColumnRow(calibration_,
+                         x_first ? out->projector_coord : secondary,
+                         x_first ? secondary : out->projector_coord,
+                         both,
+                         &out->xyz,
                          &out->valid);
   } else {
     triangulator_->Triangulate(out->projector_coord, out->absolute.valid, &out->xyz, &out->valid);
   }
   if (options_.max_point_sigma_mm > 0.0) {
     // σ_r = |dr/du|·σ_u, σ_u = (extent/periods)·sqrt(2/N)·σ_I/(2π·B) with the measured B.
-    const cv::Mat_<float> sigma =
-        PredictRangeSigma(*this, out->xyz, out->groups[primary.finest_group].modulation,
-                          out->noise_sigma);
+    const cv::Mat_<float> sigma = PredictRangeSigma(
+        *this, out->xyz, out->groups[primary.finest_group].modulation, out->noise_sigma);
     const float limit = static_cast<float>(options_.max_point_sigma_mm);
     const float nan = std::numeric_limits<float>::quiet_NaN();
     long dropped = 0;

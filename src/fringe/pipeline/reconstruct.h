@@ -34,7 +34,7 @@ struct ReconstructOptions {
   /// Fringe modulation B below this marks a pixel invalid, in 8-bit grey levels; scaled by
   /// (2^bits - 1)/255 for other bit depths. Overrides phase.min_modulation.
   double min_modulation_8bit = 3.0;
-  PhaseShiftOptions phase;          ///< min_modulation is set from min_modulation_8bit.
+  PhaseShiftOptions phase;  ///< min_modulation is set from min_modulation_8bit.
   HierarchicalOptions hierarchical;
   /// min_contrast is a floor in 8-bit grey levels (scaled for 16-bit); the contrast used is
   /// at least 2.5 σ_I.
@@ -49,7 +49,10 @@ struct ReconstructOptions {
   /// Give the pixels dropped by the confidence test their fringe order from unwrapped
   /// neighbours when a smooth surface predicts it unambiguously (see order_growth.h).
   OrderGrowthOptions growth;
-  bool repair_fringe_orders = true;  ///< run the spatial consistency pass.
+  /// Also run the majority-vote repair (order_consistency.h) when some pixels contradict
+  /// every neighbour direction, before dropping them; off by default (growth re-decides
+  /// them more cheaply).
+  bool repair_fringe_orders = false;
   OrderConsistencyOptions consistency;
   bool remove_order_outliers = true;  ///< drop pixels no neighbour direction confirms.
   OrderOutlierOptions outliers;
@@ -73,18 +76,18 @@ struct StageTimes {
 
 /// Result of a reconstruction; also holds the buffers reused by the next frame.
 struct Reconstruction {
-  cv::Mat_<cv::Vec3f> xyz;         ///< H×W, mm, camera frame; NaN where invalid.
-  cv::Mat_<uint8_t> valid;         ///< H×W, 1 = a 3D point.
-  cv::Mat_<float> wrapped;         ///< H×W, wrapped phase of the finest group, rad.
-  cv::Mat_<float> unwrapped;       ///< H×W, absolute phase of the finest group, rad.
-  cv::Mat_<float> projector_coord; ///< H×W, projector column (or row), pixels.
-  cv::Mat_<float> modulation;      ///< H×W, B of the finest group, input units.
-  cv::Mat_<float> texture;         ///< H×W, A + B of the finest group (white-lit brightness).
-  std::vector<WrappedPhase> groups;  ///< per sinusoid group of the plan.
-  UnwrappedPhase absolute;           ///< of the primary axis.
-  UnwrappedPhase absolute_secondary; ///< of the second axis when decoded.
-  GrayCodeDecode gray;               ///< when the Gray-code method ran.
-  cv::Mat_<uint8_t> unconfirmed;     ///< fringe orders no neighbour confirmed (before repair).
+  cv::Mat_<cv::Vec3f> xyz;            ///< H×W, mm, camera frame; NaN where invalid.
+  cv::Mat_<uint8_t> valid;            ///< H×W, 1 = a 3D point.
+  cv::Mat_<float> wrapped;            ///< H×W, wrapped phase of the finest group, rad.
+  cv::Mat_<float> unwrapped;          ///< H×W, absolute phase of the finest group, rad.
+  cv::Mat_<float> projector_coord;    ///< H×W, projector column (or row), pixels.
+  cv::Mat_<float> modulation;         ///< H×W, B of the finest group, input units.
+  cv::Mat_<float> texture;            ///< H×W, A + B of the finest group (white-lit brightness).
+  std::vector<WrappedPhase> groups;   ///< per sinusoid group of the plan.
+  UnwrappedPhase absolute;            ///< of the primary axis.
+  UnwrappedPhase absolute_secondary;  ///< of the second axis when decoded.
+  GrayCodeDecode gray;                ///< when the Gray-code method ran.
+  cv::Mat_<uint8_t> unconfirmed;      ///< fringe orders no neighbour confirmed (before repair).
   OrderConsistencySummary repair;
   double noise_sigma = 0.0;        ///< σ_I used for validity (measured or given), input units.
   long low_confidence_pixels = 0;  ///< invalidated by the unwrapping-confidence test.

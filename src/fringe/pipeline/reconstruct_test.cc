@@ -61,9 +61,8 @@ TEST_P(NoiseLawTest, ReconstructionMeetsThePhysicalLimit) {
   const Reconstructor reconstructor(scene.calibration, patterns);
   Reconstruction r;
   reconstructor.Reconstruct(sim.images, &r);
-  const cv::Mat_<float> predicted =
-      PredictRangeSigma(reconstructor, sim.truth.xyz, sim.truth.modulation,
-                        sim.truth.noise_sigma_dn);
+  const cv::Mat_<float> predicted = PredictRangeSigma(
+      reconstructor, sim.truth.xyz, sim.truth.modulation, sim.truth.noise_sigma_dn);
   const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth, predicted);
   RecordProperty("rms_over_predicted", std::to_string(e.rms_over_predicted));
   std::cout << c.name << ": " << e.BriefReport() << "\n";
@@ -142,16 +141,19 @@ TEST(ReconstructTest, BadImagesNameTheImage) {
   const Reconstructor reconstructor(scene.calibration, patterns);
   Reconstruction r;
   std::vector<cv::Mat> fewer(sim.images.begin(), sim.images.end() - 1);
-  EXPECT_THROW_MSG(reconstructor.Reconstruct(fewer, &r), InvalidArgumentError,
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(fewer, &r),
+                   InvalidArgumentError,
                    "number of images differs from the number of patterns");
   std::vector<cv::Mat> resized = sim.images;
   cv::Mat small(10, 10, CV_8UC1, cv::Scalar(0));
   resized[5] = small;
-  EXPECT_THROW_MSG(reconstructor.Reconstruct(resized, &r), InvalidArgumentError,
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(resized, &r),
+                   InvalidArgumentError,
                    "image 5: size 10x10, expected 160x");
   std::vector<cv::Mat> deeper = sim.images;
   deeper[2].convertTo(deeper[2], CV_16U);
-  EXPECT_THROW_MSG(reconstructor.Reconstruct(deeper, &r), InvalidArgumentError,
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(deeper, &r),
+                   InvalidArgumentError,
                    "image 2: bit depth differs from image 0");
 }
 
@@ -164,7 +166,8 @@ TEST(ReconstructTest, WrongFrameOrderIsReportedNotReconstructed) {
   std::swap(sim.images[9], sim.images[10]);  // two frames of the 64-period group
   const Reconstructor reconstructor(scene.calibration, patterns);
   Reconstruction r;
-  EXPECT_THROW_MSG(reconstructor.Reconstruct(sim.images, &r), InvalidArgumentError,
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(sim.images, &r),
+                   InvalidArgumentError,
                    "do not fit their phase shifts");
 }
 
@@ -173,12 +176,15 @@ TEST(ReconstructTest, BlankImagesAreReported) {
   PatternSetOptions set;
   set.periods = {1, 8};
   const std::vector<PatternSpec> patterns = MakePatternSet(set);
-  std::vector<cv::Mat> blank(patterns.size(), cv::Mat(scene.calibration.camera.height,
-                                                      scene.calibration.camera.width, CV_8UC1,
-                                                      cv::Scalar(20)));
+  std::vector<cv::Mat> blank(patterns.size(),
+                             cv::Mat(scene.calibration.camera.height,
+                                     scene.calibration.camera.width,
+                                     CV_8UC1,
+                                     cv::Scalar(20)));
   const Reconstructor reconstructor(scene.calibration, patterns);
   Reconstruction r;
-  EXPECT_THROW_MSG(reconstructor.Reconstruct(blank, &r), InvalidArgumentError,
+  EXPECT_THROW_MSG(reconstructor.Reconstruct(blank, &r),
+                   InvalidArgumentError,
                    "no pixel has fringe modulation above");
 }
 

@@ -24,8 +24,8 @@ UnwrapMethod ParseUnwrapMethod(const std::string& name) {
   if (name == "auto") return UnwrapMethod::kAuto;
   if (name == "hierarchical") return UnwrapMethod::kHierarchical;
   if (name == "gray") return UnwrapMethod::kGrayCode;
-  FRINGE_THROW(InvalidArgumentError) << "unwrap method \"" << name
-                                     << "\": expected auto, hierarchical or gray";
+  FRINGE_THROW(InvalidArgumentError)
+      << "unwrap method \"" << name << "\": expected auto, hierarchical or gray";
 }
 
 namespace {
@@ -39,7 +39,9 @@ std::string ImageList(const std::vector<int>& images) {
   return s.str();
 }
 
-std::optional<AxisPlan> PlanAxis(const ScanPlan& plan, Axis axis, UnwrapMethod method,
+std::optional<AxisPlan> PlanAxis(const ScanPlan& plan,
+                                 Axis axis,
+                                 UnwrapMethod method,
                                  std::string* why) {
   AxisPlan result;
   result.axis = axis;
@@ -131,8 +133,8 @@ ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method) {
         if (p.inverted) {
           if (it->inverted_images.empty()) it->inverted_images.assign(p.bits, -1);
           FRINGE_CHECK_EQ(it->inverted_images[p.bit], -1)
-              << "image " << i << ": inverted Gray bit " << p.bit << " of axis "
-              << ToString(p.axis) << " already given by image " << it->inverted_images[p.bit];
+              << "image " << i << ": inverted Gray bit " << p.bit << " of axis " << ToString(p.axis)
+              << " already given by image " << it->inverted_images[p.bit];
           it->inverted_images[p.bit] = index;
         } else {
           FRINGE_CHECK_EQ(it->images[p.bit], -1)
@@ -155,8 +157,8 @@ ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method) {
   }
   for (const GrayGroup& g : plan.grays) {
     for (int b = 0; b < g.bits; ++b) {
-      FRINGE_CHECK_GE(g.images[b], 0) << "Gray code axis " << ToString(g.axis) << " with "
-                                      << g.bits << " bits: bit " << b << " has no image";
+      FRINGE_CHECK_GE(g.images[b], 0) << "Gray code axis " << ToString(g.axis) << " with " << g.bits
+                                      << " bits: bit " << b << " has no image";
       if (!g.inverted_images.empty()) {
         FRINGE_CHECK_GE(g.inverted_images[b], 0)
             << "Gray code axis " << ToString(g.axis) << " with " << g.bits

@@ -46,8 +46,8 @@ struct AxisPlan {
 struct ScanPlan {
   std::vector<SinusoidGroup> sinusoids;
   std::vector<GrayGroup> grays;
-  int white_image = -1;  ///< a flat image of level 1, or -1.
-  int black_image = -1;  ///< a flat image of level 0, or -1.
+  int white_image = -1;        ///< a flat image of level 1, or -1.
+  int black_image = -1;        ///< a flat image of level 0, or -1.
   std::vector<AxisPlan> axes;  ///< the decodable axes, x first.
 
   /// Which axis the triangulation uses: x (projector column) when decodable, else y.

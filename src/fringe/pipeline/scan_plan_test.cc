@@ -10,8 +10,11 @@
 namespace fringe {
 namespace {
 
-std::vector<PatternSpec> Set(std::vector<double> periods, int steps, int gray_bits = 0,
-                             bool inverted = false, bool flats = false) {
+std::vector<PatternSpec> Set(std::vector<double> periods,
+                             int steps,
+                             int gray_bits = 0,
+                             bool inverted = false,
+                             bool flats = false) {
   PatternSetOptions options;
   options.periods = std::move(periods);
   options.steps = steps;
@@ -72,7 +75,8 @@ TEST(ScanPlanTest, MethodCanBeForced) {
   const std::vector<PatternSpec> patterns = Set({1, 16}, 4, -1);
   EXPECT_EQ(PlanScan(patterns).axes[0].method, UnwrapMethod::kHierarchical);
   EXPECT_EQ(PlanScan(patterns, UnwrapMethod::kGrayCode).axes[0].method, UnwrapMethod::kGrayCode);
-  EXPECT_THROW_MSG(PlanScan(Set({32}, 4, -1), UnwrapMethod::kHierarchical), InvalidArgumentError,
+  EXPECT_THROW_MSG(PlanScan(Set({32}, 4, -1), UnwrapMethod::kHierarchical),
+                   InvalidArgumentError,
                    "hierarchical unwrapping asked for");
 }
 
@@ -86,12 +90,14 @@ TEST(ScanPlanTest, BothAxes) {
 }
 
 TEST(ScanPlanTest, BadPatternSetsNameWhatIsMissing) {
-  EXPECT_THROW_MSG(PlanScan(Set({64}, 4)), InvalidArgumentError,
+  EXPECT_THROW_MSG(PlanScan(Set({64}, 4)),
+                   InvalidArgumentError,
                    "axis x: 64-period sinusoid needs a sinusoid of at most 1 period or a Gray "
                    "code of >= 6 bits");
   std::vector<PatternSpec> two = {PatternSpec::Sinusoid(Axis::kX, 1, 0),
                                   PatternSpec::Sinusoid(Axis::kX, 1, 2)};
-  EXPECT_THROW_MSG(PlanScan(two), InvalidArgumentError,
+  EXPECT_THROW_MSG(PlanScan(two),
+                   InvalidArgumentError,
                    "sinusoid x periods=1 (images 0, 1): at least 3 phase shifts are needed");
   std::vector<PatternSpec> missing_bit = Set({8}, 4, 4);
   missing_bit.pop_back();
@@ -100,9 +106,10 @@ TEST(ScanPlanTest, BadPatternSetsNameWhatIsMissing) {
   duplicate.push_back(duplicate.back());
   EXPECT_THROW_MSG(PlanScan(duplicate), InvalidArgumentError, "already given by image");
   EXPECT_THROW_MSG(PlanScan(std::vector<PatternSpec>{PatternSpec::Flat(1)}),
-                   InvalidArgumentError, "no sinusoid images");
-  EXPECT_THROW_MSG(ParseUnwrapMethod("spatial"), InvalidArgumentError,
-                   "expected auto, hierarchical or gray");
+                   InvalidArgumentError,
+                   "no sinusoid images");
+  EXPECT_THROW_MSG(
+      ParseUnwrapMethod("spatial"), InvalidArgumentError, "expected auto, hierarchical or gray");
 }
 
 TEST(ScanPlanTest, GrayCodeCoarserThanThePeriodIsRejected) {

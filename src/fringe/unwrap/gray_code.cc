@@ -152,8 +152,8 @@ bool GrayCodeOptions::IsValid(std::string* why) const {
     return Fail(why, s.str());
   }
   if (max_ambiguous_bits < 0 || max_ambiguous_bits > 24) {
-    return Fail(why, "max_ambiguous_bits must be in [0, 24], got " +
-                         std::to_string(max_ambiguous_bits));
+    return Fail(why,
+                "max_ambiguous_bits must be in [0, 24], got " + std::to_string(max_ambiguous_bits));
   }
   return true;
 }
@@ -217,13 +217,28 @@ void DecodeGrayCode(std::span<const cv::Mat> bit_images,
   out->bits = static_cast<int>(bit_images.size());
   switch (depth) {
     case CV_8U:
-      DecodeRows<uint8_t>(bit_images, inverted_images, threshold, options.min_contrast, options.max_ambiguous_bits, out);
+      DecodeRows<uint8_t>(bit_images,
+                          inverted_images,
+                          threshold,
+                          options.min_contrast,
+                          options.max_ambiguous_bits,
+                          out);
       break;
     case CV_16U:
-      DecodeRows<uint16_t>(bit_images, inverted_images, threshold, options.min_contrast, options.max_ambiguous_bits, out);
+      DecodeRows<uint16_t>(bit_images,
+                           inverted_images,
+                           threshold,
+                           options.min_contrast,
+                           options.max_ambiguous_bits,
+                           out);
       break;
     default:
-      DecodeRows<float>(bit_images, inverted_images, threshold, options.min_contrast, options.max_ambiguous_bits, out);
+      DecodeRows<float>(bit_images,
+                        inverted_images,
+                        threshold,
+                        options.min_contrast,
+                        options.max_ambiguous_bits,
+                        out);
       break;
   }
 }

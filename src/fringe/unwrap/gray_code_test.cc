@@ -155,9 +155,8 @@ TEST(DecodeGrayCode, LowContrastAndNaNPixelsAreInvalid) {
   GrayCodeOptions strict;
   strict.max_ambiguous_bits = 0;
   for (bool inverted : {false, true}) {
-    const GrayCodeDecode code = inverted
-                                    ? DecodeGrayCode(set.bits, set.inverted, cv::Mat(), strict)
-                                    : DecodeGrayCode(set.bits, {}, set.threshold, strict);
+    const GrayCodeDecode code = inverted ? DecodeGrayCode(set.bits, set.inverted, cv::Mat(), strict)
+                                         : DecodeGrayCode(set.bits, {}, set.threshold, strict);
     EXPECT_EQ(code.valid(1, 10), 0);
     EXPECT_EQ(code.stripe(1, 10), -1);
     EXPECT_EQ(code.valid(2, 20), 0);

@@ -3,6 +3,9 @@
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <atomic>
 #include <cmath>
 #include <limits>
@@ -38,62 +41,68 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
   std::string why;
   FRINGE_CHECK(options.IsValid(&why)) << "GrowFringeOrders: " << why;
 
-  static constexpr int kDirections[8][2] = {{-1, -1}, {-1, 0}, {-1, 1}, {0, -1},
-                                            {0, 1},   {1, -1}, {1, 0},  {1, 1}};
+  static constexpr int kDirections[8][2] = {
+      {-1, -1}, {-1, 0}, {-1, 1}, {0, -1}, {0, 1}, {1, -1}, {1, 0}, {1, 1}};
   constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
   const int rows = wrapped.rows, cols = wrapped.cols;
-  const float nan = std::numeric_limits<float>::quiet_NaN();
-  for (int y = 0; y < rows; ++y) {  // invalid pixels carry NaN (predictions through them fail)
-    float* a = (*absolute)[y];
-    const uint8_t* v = (*valid)[y];
-    for (int x = 0; x < cols; ++x) a[x] = v[x] ? a[x] : nan;
-  }
-  cv::Mat_<float> next = absolute->clone();
-  long added_total = 0;
-  for (int layer = 0; layer < options.max_layers; ++layer) {
-    std::atomic<long> added{0};
-    ParallelForRows(rows, [&](int y0, int y1) {
-      long local = 0;
-      for (int y = y0; y < y1; ++y) {
-        const float* a = (*absolute)[y];
-        const float* w = wrapped[y];
-        const uint8_t* wv = wrapped_valid[y];
-        float* out = next[y];
-        for (int x = 0; x < cols; ++x) {
-          if (a[x] == a[x] || !wv[x]) continue;  // already absolute, or no wrapped phase
-          int count = 0;
-          float order = 0.0f;
-          bool agree = true;
-          float predictions[8];
-          for (const auto& d : kDirections) {
-            const int y2 = y + 2 * d[0], x2 = x + 2 * d[1];
-            if (y2 < 0 || y2 >= rows || x2 < 0 || x2 >= cols) continue;
-            const float p = 2.0f * (*absolute)(y + d[0], x + d[1]) - (*absolute)(y2, x2);
-            if (p != p) continue;
-            const float k = std::nearbyint((p - w[x]) / kTwoPi);
-            if (count > 0 && k != order) agree = false;
-            order = k;
-            predictions[count++] = p;
-          }
-          if (!agree || count < options.min_predictions) continue;
-          const float phi = w[x] + kTwoPi * order;
-          bool close = true;
-          for (int i = 0; i < count; ++i) close &= std::abs(phi - predictions[i]) < options.tolerance_rad;
-          if (!close) continue;
-          out[x] = phi;
-          ++local;
-        }
-      }
-      added += local;
-    });
-    if (added.load() == 0) break;
-    added_total += added.load();
-    next.copyTo(*absolute);
-  }
+  // Candidates (usually a few % of the pixels) as a list; each layer decides them all on the
+  // map as it was before the layer, then applies the decisions.
+  std::vector<int> candidates;
   for (int y = 0; y < rows; ++y) {
-    const float* a = (*absolute)[y];
-    uint8_t* v = (*valid)[y];
-    for (int x = 0; x < cols; ++x) v[x] = a[x] == a[x] ? 1 : 0;
+    const uint8_t* v = (*valid)[y];
+    const uint8_t* wv = wrapped_valid[y];
+    for (int x = 0; x < cols; ++x)
+      if (!v[x] && wv[x]) candidates.push_back(y * cols + x);
+  }
+  std::vector<float> decided(candidates.size());
+  long added_total = 0;
+  for (int layer = 0; layer < options.max_layers && !candidates.empty(); ++layer) {
+    const int n = static_cast<int>(candidates.size());
+    tbb::parallel_for(tbb::blocked_range<int>(0, n, 256), [&](const tbb::blocked_range<int>& r) {
+      for (int i = r.begin(); i < r.end(); ++i) {
+        const int y = candidates[i] / cols, x = candidates[i] % cols;
+        const float phi_wrapped = wrapped(y, x);
+        int count = 0;
+        float order = 0.0f;
+        bool agree = true;
+        float predictions[8];
+        for (const auto& d : kDirections) {
+          const int y1 = y + d[0], x1 = x + d[1], y2 = y + 2 * d[0], x2 = x + 2 * d[1];
+          if (y2 < 0 || y2 >= rows || x2 < 0 || x2 >= cols) continue;
+          if (!(*valid)(y1, x1) || !(*valid)(y2, x2)) continue;
+          const float p = 2.0f * (*absolute)(y1, x1) - (*absolute)(y2, x2);
+          const float k = std::nearbyint((p - phi_wrapped) / kTwoPi);
+          if (count > 0 && k != order) agree = false;
+          order = k;
+          predictions[count++] = p;
+        }
+        float result = std::numeric_limits<float>::quiet_NaN();
+        if (agree && count >= options.min_predictions) {
+          const float phi = phi_wrapped + kTwoPi * order;
+          bool close = true;
+          for (int j = 0; j < count; ++j)
+            close &= std::abs(phi - predictions[j]) < options.tolerance_rad;
+          if (close) result = phi;
+        }
+        decided[i] = result;
+      }
+    });
+    // Apply, and keep the undecided candidates for the next ring.
+    int kept = 0;
+    long added = 0;
+    for (int i = 0; i < n; ++i) {
+      if (decided[i] == decided[i]) {
+        const int y = candidates[i] / cols, x = candidates[i] % cols;
+        (*absolute)(y, x) = decided[i];
+        (*valid)(y, x) = 1;
+        ++added;
+      } else {
+        candidates[kept++] = candidates[i];
+      }
+    }
+    candidates.resize(kept);
+    added_total += added;
+    if (added == 0) break;
   }
   return added_total;
 }

@@ -28,7 +28,7 @@ struct OrderGrowthOptions {
   bool IsValid(std::string* why) const;
 };
 
-/// Extends `absolute` (H×W rad, NaN where invalid) and `valid` in place into pixels where
+/// Extends `absolute` (H×W rad) and `valid` in place into pixels where
 /// `wrapped_valid` is set, using `wrapped` (H×W rad in (-π, π], the finest level of the same
 /// absolute phase). Returns the number of pixels added. Throws InvalidArgumentError on
 /// size mismatches, null pointers or invalid options.

@@ -26,8 +26,8 @@ struct Maps {
 
 // Absolute phase known except in a band of columns [band0, band1), as after the confidence
 // test; the wrapped phase (noise sigma) is known everywhere.
-Maps MakeMaps(double sigma, int band0, int band1, double step_at, double step,
-              std::mt19937_64* rng) {
+Maps MakeMaps(
+    double sigma, int band0, int band1, double step_at, double step, std::mt19937_64* rng) {
   std::normal_distribution<double> noise(0.0, sigma);
   Maps m;
   m.wrapped.create(80, 100);
@@ -100,7 +100,8 @@ TEST(OrderGrowthTest, BadInputs) {
   cv::Mat_<uint8_t> v4(4, 4, uint8_t{1});
   OrderGrowthOptions options;
   options.min_predictions = 0;
-  EXPECT_THROW_MSG(GrowFringeOrders(w, wv, &a4, &v4, options), InvalidArgumentError,
+  EXPECT_THROW_MSG(GrowFringeOrders(w, wv, &a4, &v4, options),
+                   InvalidArgumentError,
                    "min_predictions must be in [1, 8]");
 }
 

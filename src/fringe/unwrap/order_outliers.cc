@@ -23,7 +23,8 @@ bool OrderOutlierOptions::IsValid(std::string* why) const {
 long FindOrderOutliers(cv::Mat_<float>* phase,
                        const cv::Mat_<uint8_t>& valid_map,
                        cv::Mat_<uint8_t>* unconfirmed,
-                       const OrderOutlierOptions& options) {
+                       const OrderOutlierOptions& options,
+                       long* contradicted) {
   const cv::Mat_<uint8_t>* valid = &valid_map;
   FRINGE_CHECK(unconfirmed != nullptr) << "FindOrderOutliers: null output mask";
   FRINGE_CHECK(phase != nullptr) << "order outliers: null map";
@@ -45,14 +46,15 @@ long FindOrderOutliers(cv::Mat_<float>* phase,
     }
   });
   // Pass 2: decisions on the map as it is now (read only), into a removal mask.
-  static constexpr int kDirections[8][2] = {{-1, -1}, {-1, 0}, {-1, 1}, {0, -1},
-                                            {0, 1},   {1, -1}, {1, 0},  {1, 1}};
+  static constexpr int kDirections[8][2] = {
+      {-1, -1}, {-1, 0}, {-1, 1}, {0, -1}, {0, 1}, {1, -1}, {1, 0}, {1, 1}};
   const float tolerance = options.tolerance_rad;
   const float inf = std::numeric_limits<float>::infinity();
   cv::Mat_<uint8_t>& remove = *unconfirmed;
   remove.create(rows, cols);
-  std::atomic<long> removed{0};
+  std::atomic<long> removed{0}, disagreeing{0};
   ParallelForRows(rows, [&](int y0, int y1) {
+    long local_disagreeing = 0;
     // best[x]: smallest |Φ(p) - extrapolation| over the usable directions (inf: none).
     std::vector<float> best(cols);
     long local = 0;
@@ -79,10 +81,13 @@ long FindOrderOutliers(cv::Mat_<float>* phase,
         const bool drop = v[x] && !(best[x] < tolerance) && (usable || options.drop_unverifiable);
         out[x] = drop ? 1 : 0;
         local += drop ? 1 : 0;
+        local_disagreeing += drop && usable ? 1 : 0;
       }
     }
     removed += local;
+    disagreeing += local_disagreeing;
   });
+  if (contradicted) *contradicted = disagreeing.load();
   return removed.load();
 }
 
@@ -92,19 +97,27 @@ long RemoveOrderOutliers(cv::Mat_<float>* phase,
   FRINGE_CHECK(phase != nullptr && valid != nullptr) << "RemoveOrderOutliers: null map";
   cv::Mat_<uint8_t> remove;
   const long removed = FindOrderOutliers(phase, *valid, &remove, options);
-  if (removed == 0) return 0;
+  if (removed > 0) InvalidatePixels(remove, phase, valid);
+  return removed;
+}
+void InvalidatePixels(const cv::Mat_<uint8_t>& mask,
+                      cv::Mat_<float>* phase,
+                      cv::Mat_<uint8_t>* valid) {
+  FRINGE_CHECK(phase != nullptr && valid != nullptr) << "InvalidatePixels: null map";
+  FRINGE_CHECK(mask.size() == phase->size() && mask.size() == valid->size())
+      << "InvalidatePixels: map sizes differ";
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const int cols = phase->cols;
   ParallelForRows(phase->rows, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
       float* p = (*phase)[y];
       uint8_t* v = (*valid)[y];
-      const uint8_t* r = remove[y];
+      const uint8_t* r = mask[y];
       for (int x = 0; x < cols; ++x) {
         if (r[x]) v[x] = 0, p[x] = nan;
       }
     }
   });
-  return removed;
 }
+
 }  // namespace fringe

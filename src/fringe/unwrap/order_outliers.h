@@ -29,10 +29,19 @@ struct OrderOutlierOptions {
 /// Marks in `unconfirmed` (H×W, 1 = would be removed) the valid pixels RemoveOrderOutliers
 /// would invalidate, and returns how many; sets NaN wherever valid = 0 but changes nothing
 /// else. A clean map (0) needs neither repair nor removal.
+/// `contradicted` (optional) receives how many of them have a usable direction (all of which
+/// disagree): only those can be fringe-order errors worth repairing; the others are merely
+/// unverifiable.
 long FindOrderOutliers(cv::Mat_<float>* phase,
                        const cv::Mat_<uint8_t>& valid,
                        cv::Mat_<uint8_t>* unconfirmed,
-                       const OrderOutlierOptions& options = {});
+                       const OrderOutlierOptions& options = {},
+                       long* contradicted = nullptr);
+
+/// Sets phase = NaN and valid = 0 where `mask` is non-zero (all three H×W).
+void InvalidatePixels(const cv::Mat_<uint8_t>& mask,
+                      cv::Mat_<float>* phase,
+                      cv::Mat_<uint8_t>* valid);
 
 /// Invalidates (NaN, valid = 0) the unconfirmed pixels of an absolute phase map in place (and
 /// sets NaN wherever valid = 0);

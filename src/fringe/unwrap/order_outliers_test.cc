@@ -71,9 +71,9 @@ TEST(OrderOutliersTest, GenuineStepsSurvive) {
 TEST(OrderOutliersTest, IslandsTooSmallToCheckAreDropped) {
   cv::Mat_<float> phase(20, 20, NAN);
   cv::Mat_<uint8_t> valid(phase.size(), uint8_t{0});
-  phase(5, 5) = 1.0f, valid(5, 5) = 1;  // alone
+  phase(5, 5) = 1.0f, valid(5, 5) = 1;                                            // alone
   phase(10, 10) = 1.0f, phase(10, 11) = 1.6f, valid(10, 10) = valid(10, 11) = 1;  // a pair
-  for (int x = 2; x < 6; ++x) phase(15, x) = 0.5f * x, valid(15, x) = 1;  // a 4-pixel line
+  for (int x = 2; x < 6; ++x) phase(15, x) = 0.5f * x, valid(15, x) = 1;          // a 4-pixel line
   EXPECT_EQ(RemoveOrderOutliers(&phase, &valid), 3);
   EXPECT_EQ(cv::countNonZero(valid), 4);
   cv::Mat_<float> kept(20, 20, NAN);
@@ -87,13 +87,14 @@ TEST(OrderOutliersTest, IslandsTooSmallToCheckAreDropped) {
 TEST(OrderOutliersTest, BadInputs) {
   cv::Mat_<float> phase(4, 4, 0.0f);
   cv::Mat_<uint8_t> valid(4, 5, uint8_t{1});
-  EXPECT_THROW_MSG(RemoveOrderOutliers(&phase, &valid), InvalidArgumentError,
-                   "phase 4x4 but valid 5x4");
+  EXPECT_THROW_MSG(
+      RemoveOrderOutliers(&phase, &valid), InvalidArgumentError, "phase 4x4 but valid 5x4");
   EXPECT_THROW_MSG(RemoveOrderOutliers(nullptr, &valid), InvalidArgumentError, "null map");
   cv::Mat_<uint8_t> ok(4, 4, uint8_t{1});
   OrderOutlierOptions options;
   options.tolerance_rad = 4.0f;
-  EXPECT_THROW_MSG(RemoveOrderOutliers(&phase, &ok, options), InvalidArgumentError,
+  EXPECT_THROW_MSG(RemoveOrderOutliers(&phase, &ok, options),
+                   InvalidArgumentError,
                    "tolerance_rad must be in (0, π)");
 }
 
