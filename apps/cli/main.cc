@@ -152,6 +152,12 @@ int main(int argc, char** argv) {
   reconstruct->add_option("--noise-sigma",
                           reconstruct_job.options.noise_sigma,
                           "sensor noise per sample, grey levels (default: measured)");
+  reconstruct
+      ->add_option("--growth-layers",
+                   reconstruct_job.options.growth.max_layers,
+                   "pixel rings that undecided fringe orders may be grown from neighbours "
+                   "(0 = off)")
+      ->capture_default_str();
   reconstruct->add_flag("--majority-repair",
                         majority_repair,
                         "also repair contradicted fringe orders by neighbour majority vote");

@@ -95,9 +95,12 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
                            double sigma_intensity,
                            double confidence,
                            UnwrappedPhase* result,
-                           cv::Mat_<uint8_t>* removed_mask) {
+                           cv::Mat_<uint8_t>* removed_mask,
+                           cv::Mat_<float>* removed_phase) {
   removed_mask->create(result->phase.size());
   removed_mask->setTo(0);
+  removed_phase->create(result->phase.size());
+  removed_phase->setTo(std::numeric_limits<float>::quiet_NaN());
   if (!(confidence > 0.0) || !(sigma_intensity > 0.0)) return 0;
   const double max_s = std::numbers::pi / (std::sqrt(2.0) * confidence);
   // Per step: the groups and the weights of their 1/B² in s²/σ_I².
@@ -131,6 +134,7 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
       uint8_t* valid = result->valid[y];
       float* phase = result->phase[y];
       uint8_t* removed_row = (*removed_mask)[y];
+      float* removed_value = (*removed_phase)[y];
       std::fill(v.begin(), v.end(), 0.0f);
       // v = max over steps of s²/σ_I²; B = 0 gives inf, NaN fails the test below.
       for (size_t s = 0; s < coarse.size(); ++s) {
@@ -145,6 +149,7 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
       for (int x = 0; x < cols; ++x) {
         if (valid[x] && !(v[x] <= limit)) {
           valid[x] = 0;
+          removed_value[x] = phase[x];
           phase[x] = nan;
           removed_row[x] = 1;
           ++local;
@@ -299,13 +304,15 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
           level, out->gray, gray.bits, Extent(calibration_, axis.axis), gray_options);
     }
     cv::Mat_<uint8_t> low_confidence;
+    cv::Mat_<float> low_confidence_phase;
     out->low_confidence_pixels = ApplyUnwrapConfidence(plan_,
                                                        axis,
                                                        out->groups,
                                                        out->noise_sigma,
                                                        options_.unwrap_confidence,
                                                        result,
-                                                       &low_confidence);
+                                                       &low_confidence,
+                                                       &low_confidence_phase);
     // Spatial consistency. Pixels that no neighbour direction confirms are dropped; then the
     // pixels whose fringe order was dropped or undecided (low confidence, contradicted by
     // their neighbours, Gray code unreadable) take the order a smooth surface predicts from
@@ -336,13 +343,15 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       const double steps = static_cast<double>(plan_.sinusoids[axis.finest_group].images.size());
       const float min_b = static_cast<float>(std::max(
           5.0 * std::sqrt(2.0 / steps) * out->noise_sigma, 3.0 * phase_options.min_modulation));
-      cv::Mat_<uint8_t> undecided = low_confidence | out->unconfirmed;
-      if (axis.method == UnwrapMethod::kGrayCode) {
-        cv::bitwise_or(undecided, (out->gray.valid == 0) & finest.valid, undecided);
-      }
-      cv::Mat_<uint8_t> candidates = (finest.modulation > min_b) & undecided;
-      out->grown_pixels = GrowFringeOrders(
-          finest.phase, candidates, &result->phase, &result->valid, options_.growth);
+      // Only the pixels dropped by the confidence test, each checked against its own
+      // temporal estimate (see GrowFringeOrders): contradicted pixels stay dropped.
+      cv::Mat_<uint8_t> candidates = (finest.modulation > min_b) & low_confidence;
+      out->grown_pixels = GrowFringeOrders(finest.phase,
+                                           candidates,
+                                           &result->phase,
+                                           &result->valid,
+                                           options_.growth,
+                                           &low_confidence_phase);
     }
     repair_ms += MsSince(r);
   }

@@ -31,13 +31,17 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
                       const cv::Mat_<uint8_t>& wrapped_valid,
                       cv::Mat_<float>* absolute,
                       cv::Mat_<uint8_t>* valid,
-                      const OrderGrowthOptions& options) {
+                      const OrderGrowthOptions& options,
+                      const cv::Mat_<float>* temporal) {
   FRINGE_CHECK(absolute != nullptr && valid != nullptr) << "GrowFringeOrders: null map";
   FRINGE_CHECK(!wrapped.empty()) << "GrowFringeOrders: empty wrapped phase";
   FRINGE_CHECK(wrapped.size() == wrapped_valid.size() && wrapped.size() == absolute->size() &&
                wrapped.size() == valid->size())
       << "GrowFringeOrders: map sizes differ (wrapped " << wrapped.cols << "x" << wrapped.rows
       << ", absolute " << absolute->cols << "x" << absolute->rows << ")";
+  FRINGE_CHECK(temporal == nullptr || temporal->size() == wrapped.size())
+      << "GrowFringeOrders: map sizes differ (temporal " << temporal->cols << "x" << temporal->rows
+      << ")";
   std::string why;
   FRINGE_CHECK(options.IsValid(&why)) << "GrowFringeOrders: " << why;
 
@@ -82,7 +86,10 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
           bool close = true;
           for (int j = 0; j < count; ++j)
             close &= std::abs(phi - predictions[j]) < options.tolerance_rad;
-          if (close) result = phi;
+          const bool agrees_with_temporal =
+              temporal == nullptr ||
+              std::abs(phi - (*temporal)(y, x)) < static_cast<float>(std::numbers::pi);
+          if (close && agrees_with_temporal) result = phi;
         }
         decided[i] = result;
       }

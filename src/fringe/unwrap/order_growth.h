@@ -32,10 +32,16 @@ struct OrderGrowthOptions {
 /// `wrapped_valid` is set, using `wrapped` (H×W rad in (-π, π], the finest level of the same
 /// absolute phase). Returns the number of pixels added. Throws InvalidArgumentError on
 /// size mismatches, null pointers or invalid options.
+///
+/// `temporal` (optional, H×W rad, NaN = none): the candidates' own temporal estimates of the
+/// absolute phase, too noisy to trust alone. When given, a candidate is accepted only where
+/// the spatial order and its temporal estimate agree (|Φ - temporal| < π): two independent
+/// decisions must fail together for an error, and candidates without an estimate stay out.
 long GrowFringeOrders(const cv::Mat_<float>& wrapped,
                       const cv::Mat_<uint8_t>& wrapped_valid,
                       cv::Mat_<float>* absolute,
                       cv::Mat_<uint8_t>* valid,
-                      const OrderGrowthOptions& options = {});
+                      const OrderGrowthOptions& options = {},
+                      const cv::Mat_<float>* temporal = nullptr);
 
 }  // namespace fringe

@@ -91,6 +91,26 @@ TEST(OrderGrowthTest, RespectsLayersAndWrappedValidity) {
   }
 }
 
+TEST(OrderGrowthTest, TemporalEstimatesMustAgree) {
+  auto rng = testing::TestRng();
+  Maps m = MakeMaps(0.05, 40, 46, 1e9, 0.0, &rng);
+  // Temporal estimates: right in even rows, one order off in odd rows, none in row 0.
+  cv::Mat_<float> temporal(m.wrapped.size(), NAN);
+  for (int y = 1; y < 80; ++y)
+    for (int x = 40; x < 46; ++x)
+      temporal(y, x) = static_cast<float>(Truth(y, x) + (y % 2 ? kTwoPi : 0.3));
+  GrowFringeOrders(m.wrapped, m.wrapped_valid, &m.absolute, &m.valid, {}, &temporal);
+  for (int x = 40; x < 46; ++x) {
+    EXPECT_EQ(m.valid(0, x), 0);  // no estimate: stays out
+    for (int y = 1; y < 80; y += 2) EXPECT_EQ(m.valid(y, x), 0) << x << "," << y;
+  }
+  // Even rows agree: the band's edge columns (two diagonal chains reach them) are grown.
+  for (int y = 2; y < 78; y += 2) {
+    EXPECT_EQ(m.valid(y, 40), 1) << y;
+    EXPECT_EQ(m.valid(y, 45), 1) << y;
+  }
+}
+
 TEST(OrderGrowthTest, BadInputs) {
   cv::Mat_<float> w(4, 4, 0.0f), a(4, 5, 0.0f);
   cv::Mat_<uint8_t> wv(4, 4, uint8_t{1}), v(4, 5, uint8_t{1});
