@@ -278,7 +278,9 @@ nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress) 
 std::string SummarizeReport(const nlohmann::json& report) {
   std::ostringstream s;
   auto line = [&](const nlohmann::json& r) {
-    if (r.contains("decoding")) s << "decoding     " << r["decoding"].get<std::string>() << "\n";
+    if (r.contains("decoding") && !r.contains("rms_mm")) {
+      s << "decoding     " << r["decoding"].get<std::string>() << "\n";
+    }
     if (r.contains("points")) {
       s << "points       " << r["points"].get<long>();
       if (r.contains("times")) s << " in " << r["times"]["total_ms"].get<double>() << " ms";

@@ -7,6 +7,7 @@
 #include <cmath>
 #include <numbers>
 #include <sstream>
+#include <type_traits>
 #include <vector>
 
 namespace fringe {
@@ -58,13 +59,19 @@ void AccumulateBitRow(const T* __restrict image,
                       int n,
                       int32_t* __restrict stripe,
                       uint8_t* __restrict ambiguous) {
-  constexpr uint8_t kNanBit = 64;
   for (int x = 0; x < n; ++x) {
     const float diff = static_cast<float>(image[x]) - static_cast<float>(reference[x]);
     const int32_t g = diff > 0.0f ? 1 : 0;
     const int32_t s = stripe[x];
     stripe[x] = (s << 1) | ((s & 1) ^ g);
-    ambiguous[x] += diff != diff ? kNanBit : (std::fabs(diff) < min_contrast ? 1 : 0);
+    ambiguous[x] += std::fabs(diff) >= min_contrast ? 0 : 1;  // NaN counts as ambiguous
+  }
+  if constexpr (std::is_floating_point_v<T> || std::is_floating_point_v<R>) {
+    constexpr uint8_t kNanBit = 64;  // a NaN sample makes the pixel invalid outright
+    for (int x = 0; x < n; ++x) {
+      const float diff = static_cast<float>(image[x]) - static_cast<float>(reference[x]);
+      if (diff != diff) ambiguous[x] |= kNanBit;
+    }
   }
 }
 
