@@ -42,19 +42,6 @@ void CheckAxisAndOutput(const fs::path& output, const char* job) {
   FRINGE_CHECK(!output.empty()) << job << ": an output folder is needed";
 }
 
-// Rescales a pinhole device to `width` pixels keeping its field of view (pixel centres at
-// integers: c' = (c + 0.5)·s - 0.5).
-void RescaleDevice(PinholeModel* device, int width) {
-  const double s = static_cast<double>(width) / device->width;
-  device->K(0, 0) *= s;
-  device->K(0, 1) *= s;
-  device->K(1, 1) *= s;
-  device->K(0, 2) = (device->K(0, 2) + 0.5) * s - 0.5;
-  device->K(1, 2) = (device->K(1, 2) + 0.5) * s - 0.5;
-  device->width = width;
-  device->height = static_cast<int>(std::lround(device->height * s));
-}
-
 Scene LoadScene(const std::string& name) {
   for (const std::string& builtin : BuiltInSceneNames()) {
     if (builtin == name) return MakeBuiltInScene(name);
@@ -130,7 +117,7 @@ nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& pr
   if (job.noise_sigma_dn >= 0.0) scene.sensor.noise_sigma_dn = job.noise_sigma_dn;
   if (job.bit_depth != 0) scene.sensor.bit_depth = job.bit_depth;
   if (job.seed >= 0) scene.sensor.seed = static_cast<uint64_t>(job.seed);
-  if (job.camera_width > 0) RescaleDevice(&scene.calibration.camera, job.camera_width);
+  if (job.camera_width > 0) scene = WithCameraWidth(scene, job.camera_width);
   std::string why;
   FRINGE_CHECK(scene.IsValid(&why)) << "scene \"" << job.scene << "\": " << why;
   const std::vector<PatternSpec> patterns = MakePatternSet(job.set);

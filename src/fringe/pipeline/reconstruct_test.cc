@@ -18,14 +18,7 @@ namespace {
 // A built-in scene with its camera scaled to `width` pixels (same field of view), so the
 // tests keep a few 10^5 pixels: enough for the statistics below, fast on 2 cores.
 Scene SmallScene(const std::string& name, int width, double sigma) {
-  Scene scene = MakeBuiltInScene(name);
-  PinholeModel& camera = scene.calibration.camera;
-  const double s = static_cast<double>(width) / camera.width;
-  camera.K(0, 0) *= s, camera.K(1, 1) *= s, camera.K(0, 1) *= s;
-  camera.K(0, 2) = (camera.K(0, 2) + 0.5) * s - 0.5;
-  camera.K(1, 2) = (camera.K(1, 2) + 0.5) * s - 0.5;
-  camera.width = width;
-  camera.height = static_cast<int>(std::lround(camera.height * s));
+  Scene scene = WithCameraWidth(MakeBuiltInScene(name), width);
   scene.sensor.noise_sigma_dn = sigma;
   return scene;
 }
