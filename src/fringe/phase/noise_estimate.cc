@@ -1,6 +1,7 @@
 #include "fringe/phase/noise_estimate.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/parallel.h"
 
 #include <algorithm>
 #include <cmath>
@@ -44,30 +45,48 @@ FitResiduals MeasureFitResiduals(std::span<const cv::Mat> frames,
     result.sigma_intensity = std::numeric_limits<double>::quiet_NaN();
     return result;
   }
+  std::vector<double> cos_shift(n), sin_shift(n);
+  for (size_t k = 0; k < n; ++k) {
+    cos_shift[k] = std::cos(shifts[k]);
+    sin_shift[k] = std::sin(shifts[k]);
+  }
+  // Sampled rows in parallel (the samples are latency-bound gathers); per-row results are
+  // merged in row order, so the estimate does not depend on the thread count.
+  const int sampled_rows = (phase.phase.rows + stride - 1) / stride;
+  std::vector<std::vector<double>> row_ratios(sampled_rows);
+  std::vector<double> row_variance(sampled_rows, 0.0);
+  ParallelForRows(
+      sampled_rows,
+      [&](int r0, int r1) {
+        for (int r = r0; r < r1; ++r) {
+          const int y = r * stride;
+          std::vector<double>& ratios = row_ratios[r];
+          for (int x = 0; x < phase.phase.cols; x += stride) {
+            const double b = phase.modulation(y, x);
+            if (!phase.valid(y, x) || !(b > min_modulation)) continue;
+            // A + B cos(φ + s) = A + (B cos φ) cos s - (B sin φ) sin s: one sincos per pixel.
+            const double a = phase.offset(y, x), phi = phase.phase(y, x);
+            const double bc = b * std::cos(phi), bs = b * std::sin(phi);
+            double ssr = 0.0;
+            bool saturated = false;
+            for (size_t k = 0; k < n; ++k) {
+              const double value = Sample(frames[k], y, x);
+              saturated |= saturation_level > 0.0 && value >= saturation_level;
+              const double res = value - (a + bc * cos_shift[k] - bs * sin_shift[k]);
+              ssr += res * res;
+            }
+            if (saturated) continue;
+            row_variance[r] += ssr / static_cast<double>(n - 3);
+            ratios.push_back(std::sqrt(ssr / static_cast<double>(n)) / b);
+          }
+        }
+      },
+      4);
   double sum_variance = 0.0;
   std::vector<double> ratios;
-  std::vector<double> cos_shift(n), sin_shift(n);
-  for (size_t k = 0; k < n; ++k)
-    cos_shift[k] = std::cos(shifts[k]), sin_shift[k] = std::sin(shifts[k]);
-  for (int y = 0; y < phase.phase.rows; y += stride) {
-    for (int x = 0; x < phase.phase.cols; x += stride) {
-      const double b = phase.modulation(y, x);
-      if (!phase.valid(y, x) || !(b > min_modulation)) continue;
-      // A + B cos(φ + s) = A + (B cos φ) cos s - (B sin φ) sin s: one sincos per pixel.
-      const double a = phase.offset(y, x), phi = phase.phase(y, x);
-      const double bc = b * std::cos(phi), bs = b * std::sin(phi);
-      double ssr = 0.0;
-      bool saturated = false;
-      for (size_t k = 0; k < n; ++k) {
-        const double value = Sample(frames[k], y, x);
-        saturated |= saturation_level > 0.0 && value >= saturation_level;
-        const double r = value - (a + bc * cos_shift[k] - bs * sin_shift[k]);
-        ssr += r * r;
-      }
-      if (saturated) continue;
-      sum_variance += ssr / static_cast<double>(n - 3);
-      ratios.push_back(std::sqrt(ssr / static_cast<double>(n)) / b);
-    }
+  for (int r = 0; r < sampled_rows; ++r) {
+    sum_variance += row_variance[r];
+    ratios.insert(ratios.end(), row_ratios[r].begin(), row_ratios[r].end());
   }
   result.pixels = static_cast<long>(ratios.size());
   if (ratios.empty()) {

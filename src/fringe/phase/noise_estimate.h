@@ -29,7 +29,7 @@ FitResiduals MeasureFitResiduals(std::span<const cv::Mat> frames,
                                  const WrappedPhase& phase,
                                  double min_modulation,
                                  double saturation_level,
-                                 int stride = 8);
+                                 int stride = 16);
 
 /// σ_I from the spatial roughness of a wrapped phase (any N, also 3): along rows, the second
 /// difference d = wrap(φ(x+1) - 2φ(x) + φ(x-1)) of a smooth surface is noise with variance

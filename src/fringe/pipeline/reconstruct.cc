@@ -230,6 +230,7 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   const double full_scale = out->bit_depth == 16 ? 65535.0 : 255.0;
   phase_options.min_modulation =
       static_cast<float>(options_.min_modulation_8bit * full_scale / 255.0);
+  phase_options.output_samples = false;  // not used downstream: saves a map write per group
   out->groups.resize(plan_.sinusoids.size());
   auto t = Clock::now();
   // Sensor noise: from the fit residuals of the groups with N >= 4 (pooled), else from the

@@ -42,7 +42,9 @@ long FindOrderOutliers(cv::Mat_<float>* phase,
     for (int y = y0; y < y1; ++y) {
       float* p = (*phase)[y];
       const uint8_t* v = (*valid)[y];
-      for (int x = 0; x < cols; ++x) p[x] = v[x] ? p[x] : nan;
+      for (int x = 0; x < cols; ++x) {
+        if (!v[x] && p[x] == p[x]) p[x] = nan;  // writes only where needed: usually nowhere
+      }
     }
   });
   // Pass 2: decisions on the map as it is now (read only), into a removal mask.
