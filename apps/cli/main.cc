@@ -110,7 +110,11 @@ int main(int argc, char** argv) {
   simulate->add_option("--noise",
                        simulate_job.noise_sigma_dn,
                        "Gaussian sensor noise sigma, grey levels (default: the scene's)");
-  simulate->add_option("--bit-depth", simulate_job.bit_depth, "8 or 16 (default: the scene's)")
+  simulate
+      ->add_option("--bit-depth",
+                   simulate_job.bit_depth,
+                   "8 or 16 (default: the scene's); light levels keep their fraction of full "
+                   "scale, --noise is in the output's grey levels")
       ->check(CLI::IsMember({0, 8, 16}));
   simulate->add_option("--seed", simulate_job.seed, "noise seed (default: the scene's)");
   simulate->add_option("--camera-width",

@@ -115,7 +115,16 @@ nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& pr
   CheckAxisAndOutput(job.output, "simulate");
   Scene scene = LoadScene(job.scene);
   if (job.noise_sigma_dn >= 0.0) scene.sensor.noise_sigma_dn = job.noise_sigma_dn;
-  if (job.bit_depth != 0) scene.sensor.bit_depth = job.bit_depth;
+  if (job.bit_depth != 0 && job.bit_depth != scene.sensor.bit_depth) {
+    // The scene's light levels are in its own grey levels: keep the same exposure (fraction
+    // of full scale) at the new depth. --noise is in the output's grey levels.
+    const double scale = (std::ldexp(1.0, job.bit_depth) - 1.0) /
+                         (std::ldexp(1.0, scene.sensor.bit_depth) - 1.0);
+    scene.illumination.projector_dn *= scale;
+    scene.illumination.ambient_dn *= scale;
+    if (job.noise_sigma_dn < 0.0) scene.sensor.noise_sigma_dn *= scale;
+    scene.sensor.bit_depth = job.bit_depth;
+  }
   if (job.seed >= 0) scene.sensor.seed = static_cast<uint64_t>(job.seed);
   if (job.camera_width > 0) scene = WithCameraWidth(scene, job.camera_width);
   std::string why;

@@ -242,10 +242,12 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       const SinusoidGroup& group = plan_.sinusoids[g];
       const std::vector<cv::Mat> frames = Gather(images, group.images);
       ComputeWrappedPhase(frames, group.shifts, phase_options, &out->groups[g]);
-      FRINGE_CHECK(cv::countNonZero(out->groups[g].valid) > 0)
-          << "sinusoid " << ToString(group.axis) << " periods=" << group.periods
-          << ": no pixel has fringe modulation above " << phase_options.min_modulation
-          << " grey levels (projector off, lens covered, or the images are not fringes?)";
+      if (cv::countNonZero(out->groups[g].valid) == 0) {
+        FRINGE_THROW(InvalidArgumentError)
+            << "sinusoid " << ToString(group.axis) << " periods=" << group.periods
+            << ": no pixel has fringe modulation above " << phase_options.min_modulation
+            << " grey levels (projector off, lens covered, or the images are not fringes?)";
+      }
       if (group.images.size() >= 4) {
         const double saturation = phase_options.saturation_level < 0.0f
                                       ? full_scale
