@@ -3,3 +3,4 @@ fringe_add_module(NAME pattern
   PUBLIC_DEPS fringe::core opencv_core
   PRIVATE_DEPS opencv_imgproc)
 fringe_add_test(pattern pattern_test)
+fringe_add_test(pattern pattern_set_test)

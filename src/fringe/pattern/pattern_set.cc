@@ -45,6 +45,8 @@ std::vector<PatternSpec> MakePatternSet(const PatternSetOptions& options) {
 }
 
 std::vector<double> ParsePeriodsList(const std::string& text, const std::string& what) {
+  FRINGE_CHECK(text.empty() || (text.back() != ',' && text.front() != ','))
+      << what << ": empty entry in \"" << text << "\"";
   std::vector<double> values;
   std::stringstream stream(text);
   std::string item;

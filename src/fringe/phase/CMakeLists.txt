@@ -9,3 +9,4 @@ target_compile_options(fringe_phase PRIVATE
   $<$<CXX_COMPILER_ID:GNU,Clang>:-fno-trapping-math>)
 fringe_add_test(phase phase_shift_test Eigen3::Eigen)
 fringe_add_test(phase fast_atan2_test)
+fringe_add_test(phase noise_estimate_test)

@@ -118,8 +118,8 @@ nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& pr
   if (job.bit_depth != 0 && job.bit_depth != scene.sensor.bit_depth) {
     // The scene's light levels are in its own grey levels: keep the same exposure (fraction
     // of full scale) at the new depth. --noise is in the output's grey levels.
-    const double scale = (std::ldexp(1.0, job.bit_depth) - 1.0) /
-                         (std::ldexp(1.0, scene.sensor.bit_depth) - 1.0);
+    const double scale =
+        (std::ldexp(1.0, job.bit_depth) - 1.0) / (std::ldexp(1.0, scene.sensor.bit_depth) - 1.0);
     scene.illumination.projector_dn *= scale;
     scene.illumination.ambient_dn *= scale;
     if (job.noise_sigma_dn < 0.0) scene.sensor.noise_sigma_dn *= scale;
