@@ -316,10 +316,10 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
                                                        result,
                                                        &low_confidence,
                                                        &low_confidence_phase);
-    // Spatial consistency. Pixels that no neighbour direction confirms are dropped; then the
-    // pixels whose fringe order was dropped or undecided (low confidence, contradicted by
-    // their neighbours, Gray code unreadable) take the order a smooth surface predicts from
-    // their unwrapped neighbours, when the prediction is unambiguous (order_growth.h).
+    // Spatial consistency. Pixels that no neighbour direction confirms are dropped (after an
+    // optional majority-vote repair); then the pixels dropped by the confidence test take the
+    // order a smooth surface predicts from their unwrapped neighbours, where that prediction
+    // is unambiguous and agrees with their own temporal estimate (order_growth.h).
     const auto r = Clock::now();
     long contradicted = 0;
     const long unconfirmed = FindOrderOutliers(
