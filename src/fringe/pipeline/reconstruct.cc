@@ -200,7 +200,16 @@ Reconstructor::Reconstructor(const Calibration& calibration,
   const ProjectorCoordinate coordinate = plan_.PrimaryAxis().axis == Axis::kX
                                              ? ProjectorCoordinate::kColumn
                                              : ProjectorCoordinate::kRow;
-  triangulator_ = std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
+  if (options_.economical_triangulation && options_.triangulation.polynomial_degree > 3) {
+    TriangulatorOptions small = options_.triangulation;
+    small.polynomial_degree = 3;
+    triangulator_ = std::make_unique<Triangulator>(calibration_, coordinate, small);
+    if (triangulator_->summary().newton_pixels > 0) triangulator_.reset();
+  }
+  if (!triangulator_) {
+    triangulator_ =
+        std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
+  }
 }
 
 int Reconstructor::primary_extent() const { return Extent(calibration_, plan_.PrimaryAxis().axis); }

@@ -57,6 +57,11 @@ struct ReconstructOptions {
   bool remove_order_outliers = true;  ///< drop pixels no neighbour direction confirms.
   OrderOutlierOptions outliers;
   TriangulatorOptions triangulation;
+  /// Try a degree-3 inverse-distortion polynomial first and keep it when every pixel meets
+  /// the triangulation tolerance without the run-time Newton fallback (mild distortion: a
+  /// 20 % smaller per-pixel table, ~1 ms less per 1.3 Mpixel frame); else use
+  /// triangulation.polynomial_degree.
+  bool economical_triangulation = true;
   /// > 0: drop points whose predicted along-ray noise σ_r (noise law with the measured B and
   /// σ_I, exact triangulation derivative) exceeds this, mm. 0 (default): keep them; their
   /// noise is what the law predicts, but at grazing illumination it can exceed a scanner's
