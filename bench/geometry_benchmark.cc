@@ -7,6 +7,7 @@
 #include "fringe/core/parallel.h"
 #include "fringe/geometry/distortion.h"
 #include "fringe/geometry/triangulation.h"
+#include "fringe/io/calibration_io.h"
 
 #include <Eigen/Geometry>
 #include <benchmark/benchmark.h>
@@ -22,32 +23,9 @@ namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
-// Inline copy of /work/shared/data/slmaster-mono/calibration.json.
+// The real rig of the shared capture (projector k3 = 3.46): ../shared/data/slmaster-mono.
 Calibration RealCalibration() {
-  Calibration c;
-  c.camera.width = 1280;
-  c.camera.height = 1024;
-  c.camera.K << 1754.1123627841946, 0.0, 645.384741542759, 0.0, 1752.9027557721547,
-      529.4902280989559, 0.0, 0.0, 1.0;
-  c.camera.dist = {-0.07116843005138582,
-                   -0.18504732992084422,
-                   0.00023178169769376712,
-                   0.0005540765476375295,
-                   1.8431788041215542};
-  c.projector.width = 1920;
-  c.projector.height = 1024;
-  c.projector.K << 2496.6331464214777, 0.0, 990.3216733040263, 0.0, 2495.8149904072193,
-      547.0095947242822, 0.0, 0.0, 1.0;
-  c.projector.dist = {-0.04249638620994965,
-                      -0.6599269678957869,
-                      -0.0006887353112717599,
-                      0.0010583521629718045,
-                      3.456627454290788};
-  c.R << 0.9959240612880754, -0.009630228571037727, 0.08968011398930867, 0.010052906594322801,
-      0.9999403825610722, -0.0042626743509623565, -0.08963371696226621, 0.005146845760861684,
-      0.9959614986344815;
-  c.T << -108.18012009065924, -5.156730311323322, -15.731733622707548;
-  return c;
+  return ReadCalibration(std::string(FRINGE_SHARED_DATA_DIR) + "/slmaster-mono/calibration.json");
 }
 
 // Camera 1280×1024 f = 1400, projector 1280×800 f = 1600, 150 mm baseline, 15° about y.

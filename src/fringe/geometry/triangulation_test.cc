@@ -73,8 +73,8 @@ Calibration Downscaled(Calibration c, int factor) {
   return c;
 }
 
-// /work/shared/data/slmaster-mono/calibration.json, inline: camera 1280×1024, projector
-// 1920×1024 with k2 = -0.66, k3 = 3.46.
+// ../shared/data/slmaster-mono/calibration.json, inline (geometry sits below io): camera 1280×1024,
+// projector 1920×1024 with k2 = -0.66, k3 = 3.46.
 Calibration RealCalibration() {
   Calibration c;
   c.camera.width = 1280;

@@ -19,12 +19,7 @@
 namespace fringe {
 namespace {
 
-std::string Sci(double v) {
-  std::ostringstream s;
-  s << std::setprecision(4) << v;
-  return s.str();
-}
-
+using testing::Sci;
 using testing::SmallCalibration;
 using testing::TestBox;
 using testing::TestPlane;

@@ -5,7 +5,18 @@
 
 #include <Eigen/Geometry>
 
+#include <iomanip>
+#include <sstream>
+#include <string>
+
 namespace fringe::testing {
+
+/// A number with 4 significant digits, for failure messages.
+inline std::string Sci(double v) {
+  std::ostringstream s;
+  s << std::setprecision(4) << v;
+  return s.str();
+}
 
 /// A 160×120 camera (f = 200 px, mild distortion) and a 160×100 projector (f = 130 px, mild
 /// distortion) 60 mm to its right, aimed at `aim` (camera frame, mm).
