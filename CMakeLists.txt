@@ -19,6 +19,8 @@ find_package(TBB REQUIRED)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
+find_package(embree 3 REQUIRED)
+find_package(assimp REQUIRED)
 
 # The folder of real captures that sits beside the repository (see README).
 set(FRINGE_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data"
@@ -36,6 +38,9 @@ endif()
 
 add_subdirectory(src/fringe)
 add_subdirectory(apps/cli)
+if(FRINGE_BUILD_TESTS)
+  add_subdirectory(tests)
+endif()
 if(FRINGE_BUILD_BENCHMARKS)
   add_subdirectory(bench)
 endif()

@@ -54,3 +54,19 @@ function(fringe_add_benchmark name source)
   target_compile_definitions(${name} PRIVATE
     FRINGE_SHARED_DATA_DIR="${FRINGE_SHARED_DATA_DIR}")
 endfunction()
+
+# fringe_add_e2e_test(<topic> <name> <libraries...>): an end-to-end GoogleTest binary in
+# tests/<topic>/ that exercises several modules together (simulator → reconstruction →
+# evaluation), registered with CTest as `e2e/<topic>/<name>`.
+function(fringe_add_e2e_test topic name)
+  if(NOT FRINGE_BUILD_TESTS)
+    return()
+  endif()
+  set(target fringe_e2e_${topic}_${name})
+  add_executable(${target} ${name}.cc)
+  target_link_libraries(${target} PRIVATE ${ARGN} GTest::gtest GTest::gmock GTest::gtest_main)
+  target_compile_definitions(${target} PRIVATE
+    FRINGE_SHARED_DATA_DIR="${FRINGE_SHARED_DATA_DIR}")
+  add_test(NAME e2e/${topic}/${name} COMMAND ${target})
+  set_tests_properties(e2e/${topic}/${name} PROPERTIES TIMEOUT 900)
+endfunction()

@@ -1,6 +1,6 @@
-# Modules in dependency order: core -> pattern, geometry -> phase, unwrap -> io -> sim, eval
+# Modules in dependency order: core -> pattern, geometry -> phase, unwrap -> io -> sim -> calib, eval
 # -> pipeline. A module joins the build once its folder has a CMakeLists.txt.
-foreach(module core pattern geometry phase unwrap io sim eval pipeline)
+foreach(module core pattern geometry phase unwrap io sim calib eval pipeline)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}/CMakeLists.txt")
     add_subdirectory(${module})
   endif()
