@@ -857,6 +857,17 @@ void Triangulator::TriangulateRows(const cv::Mat_<float>& projector_coord,
                                    int row_end,
                                    cv::Mat_<cv::Vec3f>* xyz,
                                    cv::Mat_<uint8_t>* valid_out) const {
+  TriangulateRows(row_begin, row_end, [&](int y) {
+    return TriangulationRow{projector_coord.ptr<float>(y),
+                            valid_in.empty() ? nullptr : valid_in.ptr<uint8_t>(y),
+                            reinterpret_cast<float*>(xyz->ptr<cv::Vec3f>(y)),
+                            valid_out != nullptr ? valid_out->ptr<uint8_t>(y) : nullptr};
+  });
+}
+
+void Triangulator::TriangulateRows(int row_begin,
+                                   int row_end,
+                                   const std::function<TriangulationRow(int y)>& rows) const {
   const PinholeModel& cam = calibration_.camera;
   const PinholeModel& proj = calibration_.projector;
   const bool column = coordinate_ == ProjectorCoordinate::kColumn;
@@ -872,8 +883,9 @@ void Triangulator::TriangulateRows(const cv::Mat_<float>& projector_coord,
   args.ray_dx = 1.0 / cam.K(0, 0);
   for (int y = row_begin; y < row_end; ++y) {
     const size_t offset = static_cast<size_t>(y) * width_;
-    args.in = projector_coord.ptr<float>(y);
-    args.valid_in = valid_in.empty() ? nullptr : valid_in.ptr<uint8_t>(y);
+    const TriangulationRow row = rows(y);
+    args.in = row.coord;
+    args.valid_in = row.valid_in;
     args.ray_x = table_.data() + kRayX * plane_size + offset;
     args.ray_y = table_.data() + kRayY * plane_size + offset;
     args.mid = table_.data() + kMid * plane_size + offset;
@@ -881,8 +893,8 @@ void Triangulator::TriangulateRows(const cv::Mat_<float>& projector_coord,
     for (int i = 0; i <= degree; ++i) {
       args.coeff[i] = table_.data() + (kCoeff0 + i) * plane_size + offset;
     }
-    args.out = reinterpret_cast<float*>(xyz->ptr<cv::Vec3f>(y));
-    args.valid_out = valid_out != nullptr ? valid_out->ptr<uint8_t>(y) : nullptr;
+    args.out = row.xyz;
+    args.valid_out = row.valid_out;
     args.ray_y_linear = (y - cam.K(1, 2)) / cam.K(1, 1);
     args.ray_x0 = (-cam.K(0, 2) - cam.K(0, 1) * args.ray_y_linear) / cam.K(0, 0);
     kernel(k, args);

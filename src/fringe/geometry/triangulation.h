@@ -10,6 +10,7 @@
 #include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -108,6 +109,21 @@ class Triangulator {
   /// As above, returning new buffers.
   PointMap Triangulate(const cv::Mat_<float>& projector_coord,
                        const cv::Mat_<uint8_t>& valid_in = cv::Mat_<uint8_t>()) const;
+
+  /// One camera row of Triangulate's inputs and outputs (`coord` W floats, projector
+  /// pixels, NaN = invalid; `valid_in` W bytes or null = all valid; `xyz` 3·W floats;
+  /// `valid_out` W bytes or null).
+  struct TriangulationRow {
+    const float* coord;
+    const uint8_t* valid_in;
+    float* xyz;
+    uint8_t* valid_out;
+  };
+  /// Rows [row_begin, row_end) of Triangulate, serially, for callers with their own parallel
+  /// loop that keep a row's inputs in cache: `rows(y)` gives row y's buffers.
+  void TriangulateRows(int row_begin,
+                       int row_end,
+                       const std::function<TriangulationRow(int y)>& rows) const;
 
   /// d(range along the camera ray)/d(projector coordinate), mm per projector pixel, per
   /// camera pixel at the given xyz (H×W CV_32FC3, mm, camera frame), signed; NaN where xyz is

@@ -292,93 +292,100 @@ template <typename T>
   }
 }
 
+// One row: the fit of every pixel into `out` (all pointers non-null). `redo` is allocated
+// on the first saturated block and kept for the next calls.
 template <typename T, bool kCheck>
-void ProcessRows(const Plan& plan,
-                 std::span<const cv::Mat> frames,
-                 T level,
-                 WrappedPhase* out,
-                 int y_begin,
-                 int y_end) {
+void FitRow(const Plan& plan,
+            std::span<const cv::Mat> frames,
+            int y,
+            T level,
+            const PhaseRow& out,
+            std::unique_ptr<SaturatedPixels>* redo) {
   std::array<const T*, kMaxFrames> src;
   alignas(64) float acc1[kChunk];
   alignas(64) float acc2[kChunk];
   alignas(64) float saturated[kChunk];
-  std::unique_ptr<SaturatedPixels> redo;  // allocated on the first saturated block
-  // One reused row (stays in cache) for each output switched off.
-  std::vector<float> spare_modulation(plan.output_modulation ? 0 : plan.cols);
-  std::vector<float> spare_offset(plan.output_offset ? 0 : plan.cols);
-  std::vector<uint8_t> spare_samples(plan.output_samples ? 0 : plan.cols);
-  for (int y = y_begin; y < y_end; ++y) {
-    for (int k = 0; k < plan.n; ++k) src[k] = frames[k].ptr<T>(y);
-    float* phase = out->phase.ptr<float>(y);
-    float* modulation =
-        plan.output_modulation ? out->modulation.ptr<float>(y) : spare_modulation.data();
-    float* offset = plan.output_offset ? out->offset.ptr<float>(y) : spare_offset.data();
-    uint8_t* valid = out->valid.ptr<uint8_t>(y);
-    uint8_t* samples = plan.output_samples ? out->samples.ptr<uint8_t>(y) : spare_samples.data();
-    for (int x0 = 0; x0 < plan.cols; x0 += kChunk) {
-      const int len = std::min(kChunk, plan.cols - x0);
-      Accumulate<T, kCheck>(plan, src.data(), x0, len, level, offset + x0, acc1, acc2, saturated);
-      Finish(plan, len, acc1, acc2, phase + x0, modulation + x0, valid + x0, samples + x0);
-      if constexpr (kCheck) {
-        unsigned any = 0;  // an integer OR reduction vectorises (a float max would not)
-        for (int i = 0; i < len; ++i) any |= saturated[i] > 0.0f;
-        if (any == 0) continue;
-        if (!redo) redo = std::make_unique<SaturatedPixels>();
-        AccumulateUnsaturated<T>(plan, src.data(), x0, len, saturated, level, redo.get());
-        SolveUnsaturated(plan, redo.get());
-        for (int m = 0; m < redo->count; ++m) {
-          const int x = x0 + redo->index[m];
-          phase[x] = redo->phase[m];
-          modulation[x] = redo->modulation[m];
-          offset[x] = redo->offset[m];
-          valid[x] = redo->valid[m];
-          samples[x] = static_cast<uint8_t>(redo->kept[m]);
-        }
+  for (int k = 0; k < plan.n; ++k) src[k] = frames[k].ptr<T>(y);
+  float* phase = out.phase;
+  float* modulation = out.modulation;
+  float* offset = out.offset;
+  uint8_t* valid = out.valid;
+  uint8_t* samples = out.samples;
+  for (int x0 = 0; x0 < plan.cols; x0 += kChunk) {
+    const int len = std::min(kChunk, plan.cols - x0);
+    Accumulate<T, kCheck>(plan, src.data(), x0, len, level, offset + x0, acc1, acc2, saturated);
+    Finish(plan, len, acc1, acc2, phase + x0, modulation + x0, valid + x0, samples + x0);
+    if constexpr (kCheck) {
+      unsigned any = 0;  // an integer OR reduction vectorises (a float max would not)
+      for (int i = 0; i < len; ++i) any |= saturated[i] > 0.0f;
+      if (any == 0) continue;
+      if (!*redo) *redo = std::make_unique<SaturatedPixels>();
+      SaturatedPixels* p = redo->get();
+      AccumulateUnsaturated<T>(plan, src.data(), x0, len, saturated, level, p);
+      SolveUnsaturated(plan, p);
+      for (int m = 0; m < p->count; ++m) {
+        const int x = x0 + p->index[m];
+        phase[x] = p->phase[m];
+        modulation[x] = p->modulation[m];
+        offset[x] = p->offset[m];
+        valid[x] = p->valid[m];
+        samples[x] = static_cast<uint8_t>(p->kept[m]);
       }
     }
   }
 }
 
-template <typename T>
-void Run(const Plan& plan, std::span<const cv::Mat> frames, WrappedPhase* out) {
+// FitRow for the frames' depth, with or without the saturation check.
+void FitRowAnyDepth(const Plan& plan,
+                    std::span<const cv::Mat> frames,
+                    int y,
+                    const PhaseRow& out,
+                    std::unique_ptr<SaturatedPixels>* redo) {
+  const int depth = frames[0].depth();
   if (plan.check_saturation) {
-    const T level = static_cast<T>(plan.saturation_level);
-    ParallelForRows(
-        plan.rows, [&](int y0, int y1) { ProcessRows<T, true>(plan, frames, level, out, y0, y1); });
+    if (depth == CV_8U) {
+      FitRow<uint8_t, true>(
+          plan, frames, y, static_cast<uint8_t>(plan.saturation_level), out, redo);
+    } else if (depth == CV_16U) {
+      FitRow<uint16_t, true>(
+          plan, frames, y, static_cast<uint16_t>(plan.saturation_level), out, redo);
+    } else {
+      FitRow<float, true>(plan, frames, y, static_cast<float>(plan.saturation_level), out, redo);
+    }
+  } else if (depth == CV_8U) {
+    FitRow<uint8_t, false>(plan, frames, y, 0, out, redo);
+  } else if (depth == CV_16U) {
+    FitRow<uint16_t, false>(plan, frames, y, 0, out, redo);
   } else {
-    ParallelForRows(plan.rows,
-                    [&](int y0, int y1) { ProcessRows<T, false>(plan, frames, T{}, out, y0, y1); });
+    FitRow<float, false>(plan, frames, y, 0.0f, out, redo);
   }
 }
 
-// Checks the frames and shifts and builds the plan.
-Plan MakePlan(std::span<const cv::Mat> frames,
-              std::span<const double> shifts,
-              const PhaseShiftOptions& options) {
-  std::string why;
-  if (!options.IsValid(&why)) {
-    FRINGE_THROW(InvalidArgumentError) << "ComputeWrappedPhase: options: " << why;
+void Run(const Plan& plan, std::span<const cv::Mat> frames, WrappedPhase* out) {
+  ParallelForRows(plan.rows, [&](int y0, int y1) {
+    std::unique_ptr<SaturatedPixels> redo;
+    // One reused row (stays in cache) for each output switched off.
+    std::vector<float> spare_modulation(plan.output_modulation ? 0 : plan.cols);
+    std::vector<float> spare_offset(plan.output_offset ? 0 : plan.cols);
+    std::vector<uint8_t> spare_samples(plan.output_samples ? 0 : plan.cols);
+    for (int y = y0; y < y1; ++y) {
+      const PhaseRow row{
+          out->phase.ptr<float>(y),
+          plan.output_modulation ? out->modulation.ptr<float>(y) : spare_modulation.data(),
+          plan.output_offset ? out->offset.ptr<float>(y) : spare_offset.data(),
+          out->valid.ptr<uint8_t>(y),
+          plan.output_samples ? out->samples.ptr<uint8_t>(y) : spare_samples.data()};
+      FitRowAnyDepth(plan, frames, y, row, &redo);
+    }
+  });
+}
+
+// Checks the frames against what the plan was built for (count, type, size).
+void CheckFramesAgainst(std::span<const cv::Mat> frames, int n, int type, cv::Size size) {
+  if (static_cast<int>(frames.size()) != n) {
+    FRINGE_THROW(InvalidArgumentError) << "ComputeWrappedPhase: " << frames.size()
+                                       << " frames, expected " << n << " (one per shift)";
   }
-  const int n = static_cast<int>(frames.size());
-  if (n < 3) {
-    FRINGE_THROW(InvalidArgumentError)
-        << "ComputeWrappedPhase: " << n << " frames, expected at least 3";
-  }
-  if (n > kMaxFrames) {
-    FRINGE_THROW(InvalidArgumentError)
-        << "ComputeWrappedPhase: " << n << " frames, expected at most " << kMaxFrames;
-  }
-  if (shifts.size() != frames.size()) {
-    FRINGE_THROW(InvalidArgumentError) << "ComputeWrappedPhase: " << shifts.size() << " shifts for "
-                                       << n << " frames, expected one shift per frame";
-  }
-  if (options.min_samples > n) {
-    FRINGE_THROW(InvalidArgumentError)
-        << "ComputeWrappedPhase: options.min_samples = " << options.min_samples << " exceeds the "
-        << n << " frames";
-  }
-  const int type = frames[0].type();
   for (int k = 0; k < n; ++k) {
     const cv::Mat& f = frames[k];
     if (f.empty()) {
@@ -398,16 +405,49 @@ Plan MakePlan(std::span<const cv::Mat> frames,
           << "ComputeWrappedPhase: frame " << k << ": type " << TypeName(f.type()) << ", expected "
           << TypeName(type) << " like frame 0";
     }
-    if (f.size() != frames[0].size()) {
+    if (f.size() != size) {
       FRINGE_THROW(InvalidArgumentError)
           << "ComputeWrappedPhase: frame " << k << ": size " << f.cols << "x" << f.rows
-          << ", expected " << frames[0].cols << "x" << frames[0].rows;
+          << ", expected " << size.width << "x" << size.height;
     }
   }
+}
+
+// Checks the options, the frame count and the shift count (n frames).
+void CheckCounts(int n, std::span<const double> shifts, const PhaseShiftOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) {
+    FRINGE_THROW(InvalidArgumentError) << "ComputeWrappedPhase: options: " << why;
+  }
+  if (n < 3) {
+    FRINGE_THROW(InvalidArgumentError)
+        << "ComputeWrappedPhase: " << n << " frames, expected at least 3";
+  }
+  if (n > kMaxFrames) {
+    FRINGE_THROW(InvalidArgumentError)
+        << "ComputeWrappedPhase: " << n << " frames, expected at most " << kMaxFrames;
+  }
+  if (shifts.size() != static_cast<size_t>(n)) {
+    FRINGE_THROW(InvalidArgumentError) << "ComputeWrappedPhase: " << shifts.size() << " shifts for "
+                                       << n << " frames, expected one shift per frame";
+  }
+  if (options.min_samples > n) {
+    FRINGE_THROW(InvalidArgumentError)
+        << "ComputeWrappedPhase: options.min_samples = " << options.min_samples << " exceeds the "
+        << n << " frames";
+  }
+}
+
+// The plan for n frames of `type` and `size` (counts already checked).
+Plan MakePlanFor(int type,
+                 cv::Size size,
+                 std::span<const double> shifts,
+                 const PhaseShiftOptions& options) {
+  const int n = static_cast<int>(shifts.size());
   Plan plan;
   plan.n = n;
-  plan.rows = frames[0].rows;
-  plan.cols = frames[0].cols;
+  plan.rows = size.height;
+  plan.cols = size.width;
   std::vector<double> cos_s(n), sin_s(n);
   for (int k = 0; k < n; ++k) {
     if (!std::isfinite(shifts[k])) {
@@ -447,6 +487,16 @@ Plan MakePlan(std::span<const cv::Mat> frames,
   plan.check_saturation = level > 0.0 && (depth == CV_32F || level <= depth_max);
   plan.saturation_level = level;
   return plan;
+}
+
+// Checks the frames and shifts and builds the plan.
+Plan MakePlan(std::span<const cv::Mat> frames,
+              std::span<const double> shifts,
+              const PhaseShiftOptions& options) {
+  const int n = static_cast<int>(frames.size());
+  CheckCounts(n, shifts, options);
+  CheckFramesAgainst(frames, n, frames[0].type(), frames[0].size());
+  return MakePlanFor(frames[0].type(), frames[0].size(), shifts, options);
 }
 
 }  // namespace
@@ -491,18 +541,57 @@ void ComputeWrappedPhase(std::span<const cv::Mat> frames,
   create_or_release(plan.output_modulation, &out->modulation);
   create_or_release(plan.output_offset, &out->offset);
   create_or_release(plan.output_samples, &out->samples);
-  switch (frames[0].depth()) {
-    case CV_8U:
-      Run<uint8_t>(plan, frames, out);
-      break;
-    case CV_16U:
-      Run<uint16_t>(plan, frames, out);
-      break;
-    default:
-      Run<float>(plan, frames, out);
-      break;
-  }
+  Run(plan, frames, out);
 }
+
+struct PhaseShiftFitter::Impl {
+  Plan plan;
+  int type = 0;
+};
+
+struct PhaseShiftFitter::Scratch::Block {
+  std::unique_ptr<SaturatedPixels> redo;
+};
+
+PhaseShiftFitter::Scratch::Scratch() : block_(std::make_unique<Block>()) {}
+PhaseShiftFitter::Scratch::~Scratch() = default;
+PhaseShiftFitter::Scratch::Scratch(Scratch&&) noexcept = default;
+PhaseShiftFitter::Scratch& PhaseShiftFitter::Scratch::operator=(Scratch&&) noexcept = default;
+
+PhaseShiftFitter::PhaseShiftFitter(int frame_type,
+                                   cv::Size frame_size,
+                                   std::span<const double> shifts,
+                                   const PhaseShiftOptions& options) {
+  const int n = static_cast<int>(shifts.size());
+  CheckCounts(n, shifts, options);
+  if (frame_type != CV_8UC1 && frame_type != CV_16UC1 && frame_type != CV_32FC1) {
+    FRINGE_THROW(InvalidArgumentError) << "PhaseShiftFitter: frame type " << TypeName(frame_type)
+                                       << ", expected CV_8UC1, CV_16UC1 or CV_32FC1";
+  }
+  if (frame_size.width <= 0 || frame_size.height <= 0) {
+    FRINGE_THROW(InvalidArgumentError) << "PhaseShiftFitter: frame size " << frame_size.width << "x"
+                                       << frame_size.height << ", expected a positive size";
+  }
+  auto impl = std::make_shared<Impl>();
+  impl->plan = MakePlanFor(frame_type, frame_size, shifts, options);
+  impl->type = frame_type;
+  impl_ = std::move(impl);
+}
+
+void PhaseShiftFitter::CheckFrames(std::span<const cv::Mat> frames) const {
+  const Plan& plan = impl_->plan;
+  CheckFramesAgainst(frames, plan.n, impl_->type, cv::Size(plan.cols, plan.rows));
+}
+
+void PhaseShiftFitter::FitRow(std::span<const cv::Mat> frames,
+                              int y,
+                              const PhaseRow& out,
+                              Scratch* scratch) const {
+  FitRowAnyDepth(impl_->plan, frames, y, out, &scratch->block_->redo);
+}
+
+int PhaseShiftFitter::steps() const { return impl_->plan.n; }
+int PhaseShiftFitter::cols() const { return impl_->plan.cols; }
 
 WrappedPhase ComputeWrappedPhase(std::span<const cv::Mat> frames,
                                  std::span<const double> shifts,

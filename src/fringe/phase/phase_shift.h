@@ -16,6 +16,7 @@
 #include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <memory>
 #include <span>
 #include <string>
 #include <vector>
@@ -74,6 +75,58 @@ void ComputeWrappedPhase(std::span<const cv::Mat> frames,
                          std::span<const double> shifts,
                          const PhaseShiftOptions& options,
                          WrappedPhase* out);
+
+/// One image row of the outputs of ComputeWrappedPhase: `cols` elements each, none null
+/// (point an unwanted output at a scratch row).
+struct PhaseRow {
+  float* phase;
+  float* modulation;
+  float* offset;
+  uint8_t* valid;
+  uint8_t* samples;
+};
+
+/// The fit of ComputeWrappedPhase prepared once for one shift set, frame type and size, for
+/// callers that walk an image row by row inside their own parallel loop (to keep every
+/// intermediate of a reconstruction in cache). Results are identical to ComputeWrappedPhase.
+/// Copies share the (immutable) plan; the const members may run concurrently.
+class PhaseShiftFitter {
+ public:
+  /// Per-thread scratch (the re-solve of saturated pixels), reused across calls.
+  class Scratch {
+   public:
+    Scratch();
+    ~Scratch();
+    Scratch(Scratch&&) noexcept;
+    Scratch& operator=(Scratch&&) noexcept;
+
+   private:
+    friend class PhaseShiftFitter;
+    struct Block;
+    std::unique_ptr<Block> block_;
+  };
+
+  /// Throws InvalidArgumentError as ComputeWrappedPhase does for bad shifts or options, and
+  /// for a frame type other than CV_8UC1/CV_16UC1/CV_32FC1 or an empty size.
+  PhaseShiftFitter(int frame_type,
+                   cv::Size frame_size,
+                   std::span<const double> shifts,
+                   const PhaseShiftOptions& options = {});
+
+  /// Throws InvalidArgumentError (naming the frame) unless `frames` are one per shift, of the
+  /// type and size given at construction. FitRow assumes frames that passed.
+  void CheckFrames(std::span<const cv::Mat> frames) const;
+  /// Row y of the fit of `frames` into `out`. No allocation after a scratch's first
+  /// saturated pixel.
+  void FitRow(std::span<const cv::Mat> frames, int y, const PhaseRow& out, Scratch* scratch) const;
+
+  int steps() const;
+  int cols() const;
+
+ private:
+  struct Impl;
+  std::shared_ptr<const Impl> impl_;
+};
 
 /// The N equally spaced shifts 2πk/N, k < N (what MakeSinusoidSet projects). N >= 1.
 std::vector<double> EqualPhaseShifts(int steps);

@@ -685,3 +685,63 @@ TEST(PhaseShiftTest, OptionsIsValidSaysWhy) {
 
 }  // namespace
 }  // namespace fringe
+
+namespace fringe {
+namespace {
+
+// The row-by-row fitter is ComputeWrappedPhase's kernel: bit-identical results, saturated
+// pixels included, and the frame checks of ComputeWrappedPhase.
+TEST(PhaseShiftFitterTest, RowsEqualComputeWrappedPhase) {
+  Scene scene;
+  scene.offset = [](int x, int) { return 150.0 + 110.0 * x / kCols; };  // clips at 255
+  scene.modulation = [](int, int) { return 70.0; };
+  const std::vector<double> shifts = EqualPhaseShifts(4);
+  const std::vector<cv::Mat> frames = MakeFrames(scene, shifts, CV_8U);
+  const WrappedPhase whole = ComputeWrappedPhase(frames, shifts);
+  const PhaseShiftFitter fitter(CV_8UC1, frames[0].size(), shifts);
+  fitter.CheckFrames(frames);
+  EXPECT_EQ(fitter.steps(), 4);
+  PhaseShiftFitter::Scratch scratch;
+  std::vector<float> phase(kCols), modulation(kCols), offset(kCols);
+  std::vector<uint8_t> valid(kCols), samples(kCols);
+  long saturated = 0;
+  for (int y = 0; y < kRows; ++y) {
+    fitter.FitRow(frames,
+                  y,
+                  {phase.data(), modulation.data(), offset.data(), valid.data(), samples.data()},
+                  &scratch);
+    for (int x = 0; x < kCols; ++x) {
+      ASSERT_EQ(valid[x], whole.valid(y, x));
+      ASSERT_EQ(samples[x], whole.samples(y, x));
+      saturated += samples[x] < 4;
+      if (valid[x]) {
+        ASSERT_EQ(phase[x], whole.phase(y, x));
+      }
+      ASSERT_EQ(modulation[x], whole.modulation(y, x));
+      ASSERT_EQ(offset[x], whole.offset(y, x));
+    }
+  }
+  EXPECT_GT(saturated, 1000);  // the re-solve path ran
+}
+
+TEST(PhaseShiftFitterTest, BadFramesAndShiftsAreNamed) {
+  const std::vector<double> shifts = EqualPhaseShifts(4);
+  EXPECT_THROW_MSG(
+      PhaseShiftFitter(CV_8UC3, cv::Size(8, 8), shifts), InvalidArgumentError, "frame type");
+  EXPECT_THROW_MSG(
+      PhaseShiftFitter(CV_8UC1, cv::Size(0, 8), shifts), InvalidArgumentError, "frame size 0x8");
+  EXPECT_THROW_MSG(PhaseShiftFitter(CV_8UC1, cv::Size(8, 8), std::vector<double>(4, 0.5)),
+                   InvalidArgumentError,
+                   "degenerate shifts");
+  const PhaseShiftFitter fitter(CV_8UC1, cv::Size(8, 8), shifts);
+  std::vector<cv::Mat> frames(4, cv::Mat(8, 8, CV_8UC1, cv::Scalar(0)));
+  EXPECT_THROW_MSG(
+      fitter.CheckFrames(std::span(frames).first(3)), InvalidArgumentError, "3 frames, expected 4");
+  frames[2] = cv::Mat(8, 9, CV_8UC1, cv::Scalar(0));
+  EXPECT_THROW_MSG(fitter.CheckFrames(frames), InvalidArgumentError, "frame 2: size 9x8");
+  frames[2] = cv::Mat(8, 8, CV_16UC1, cv::Scalar(0));
+  EXPECT_THROW_MSG(fitter.CheckFrames(frames), InvalidArgumentError, "frame 2: type");
+}
+
+}  // namespace
+}  // namespace fringe

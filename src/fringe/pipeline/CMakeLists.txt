@@ -1,5 +1,5 @@
 fringe_add_module(NAME pipeline
-  SOURCES scan_plan.cc reconstruct.cc jobs.cc
+  SOURCES scan_plan.cc decode_pass.cc reconstruct.cc jobs.cc
   PUBLIC_DEPS fringe::phase fringe::unwrap fringe::geometry fringe::io fringe::sim fringe::eval
               nlohmann_json::nlohmann_json
   PRIVATE_DEPS opencv_imgcodecs)

@@ -4,6 +4,7 @@
 #include "fringe/core/parallel.h"
 #include "fringe/io/scan.h"
 #include "fringe/phase/noise_estimate.h"
+#include "fringe/pipeline/decode_pass.h"
 
 #include <atomic>
 #include <chrono>
@@ -83,84 +84,133 @@ void CheckFrameOrder(const SinusoidGroup& group, const FitResiduals& residuals) 
       << kMaxMedianResidual << "): wrong frame order or wrong shifts in the manifest?";
 }
 
+// Sampled rows for the noise measurement: every kNoiseRowStride-th row of each image, as
+// views (no copies); the phase is fitted on those (1/16 of the image) and the residuals taken
+// at every 4th pixel of every 4th of them: ~5 k pixels of a 1.3 Mpixel image, as a 16×16 grid.
+constexpr int kNoiseRowStride = 16;
+
+std::vector<cv::Mat> SampledRows(std::span<const cv::Mat> images, const std::vector<int>& indices) {
+  std::vector<cv::Mat> frames;
+  frames.reserve(indices.size());
+  for (int i : indices) {
+    const cv::Mat& m = images[i];
+    const int rows = (m.rows + kNoiseRowStride - 1) / kNoiseRowStride;
+    frames.emplace_back(rows, m.cols, m.type(), m.data, m.step[0] * kNoiseRowStride);
+  }
+  return frames;
+}
+
+// Sensor noise σ_I from the sampled rows: the fit residuals of the groups with N >= 4
+// (pooled, each also checked for a wrong frame order), else the phase roughness of the
+// finest group. NaN when nothing qualified.
+double MeasureNoise(std::span<const cv::Mat> images,
+                    const ScanPlan& plan,
+                    const std::vector<int>& groups,
+                    int finest_group,
+                    const PhaseShiftOptions& phase_options,
+                    double full_scale) {
+  double variance_sum = 0.0;
+  long variance_pixels = 0;
+  WrappedPhase sample;
+  for (int g : groups) {
+    const SinusoidGroup& group = plan.sinusoids[g];
+    if (group.images.size() < 4) continue;
+    const std::vector<cv::Mat> frames = SampledRows(images, group.images);
+    ComputeWrappedPhase(frames, group.shifts, phase_options, &sample);
+    const double saturation = phase_options.saturation_level < 0.0f
+                                  ? full_scale
+                                  : static_cast<double>(phase_options.saturation_level);
+    const FitResiduals residuals = MeasureFitResiduals(
+        frames, group.shifts, sample, 4.0 * phase_options.min_modulation, saturation, 4);
+    CheckFrameOrder(group, residuals);
+    if (residuals.pixels > 0) {
+      variance_sum += residuals.sigma_intensity * residuals.sigma_intensity * residuals.pixels;
+      variance_pixels += residuals.pixels;
+    }
+  }
+  if (variance_pixels > 0) return std::sqrt(variance_sum / static_cast<double>(variance_pixels));
+  const SinusoidGroup& finest = plan.sinusoids[finest_group];
+  const std::vector<cv::Mat> frames = SampledRows(images, finest.images);
+  ComputeWrappedPhase(frames, finest.shifts, phase_options, &sample);
+  return EstimateNoiseFromPhaseRoughness(sample, static_cast<int>(finest.images.size()), 4);
+}
+
+void ThrowNoModulation(const SinusoidGroup& group, float min_modulation) {
+  FRINGE_THROW(InvalidArgumentError)
+      << "sinusoid " << ToString(group.axis) << " periods=" << group.periods
+      << ": no pixel has fringe modulation above " << min_modulation
+      << " grey levels (projector off, lens covered, or the images are not fringes?)";
+}
+
 // Temporal unwrapping decides each fringe order by rounding a noisy phase difference; with
 // Gaussian noise of standard deviation s it fails with probability erfc(π/(√2·s)) (DESIGN
 // §4). Pixels whose s, predicted from their own modulation B and the sensor noise σ_I by the
-// noise law σ_φ = sqrt(2/N)·σ_I/B, exceeds π/(√2·confidence) are marked invalid.
-//   hierarchical step coarse c -> fine f, ratio R:  s² = R²·σ_φc² + σ_φf²
-//   Gray code + phase (margin π/2 instead of π):     s² = 4·σ_φf²
+// noise law σ_φ = sqrt(2/N)·σ_I/B (see MakeConfidenceSteps), exceeds π/(√2·confidence) are
+// invalid. Returns the limit on s²/σ_I², or 0 when the test is off.
+float ConfidenceLimit(double sigma_intensity, double confidence) {
+  if (!(confidence > 0.0) || !(sigma_intensity > 0.0)) return 0.0f;
+  const double max_s = std::numbers::pi / (std::sqrt(2.0) * confidence);
+  return static_cast<float>(max_s * max_s / (sigma_intensity * sigma_intensity));
+}
+
+// The confidence test on maps decoded stage by stage (Gray code, or both axes): invalidates
+// the pixels above `limit` and lists those with finest B > min_b as growth candidates, with
+// their temporal estimates. Returns how many it invalidated.
 long ApplyUnwrapConfidence(const ScanPlan& plan,
                            const AxisPlan& axis,
                            const std::vector<WrappedPhase>& groups,
-                           double sigma_intensity,
-                           double confidence,
+                           float limit,
+                           float min_b,
                            UnwrappedPhase* result,
-                           cv::Mat_<uint8_t>* removed_mask,
-                           cv::Mat_<float>* removed_phase) {
-  removed_mask->create(result->phase.size());
-  removed_mask->setTo(0);
-  removed_phase->create(result->phase.size());
-  removed_phase->setTo(std::numeric_limits<float>::quiet_NaN());
-  if (!(confidence > 0.0) || !(sigma_intensity > 0.0)) return 0;
-  const double max_s = std::numbers::pi / (std::sqrt(2.0) * confidence);
-  // Per step: the groups and the weights of their 1/B² in s²/σ_I².
-  std::vector<int> coarse, fine;
-  std::vector<double> wc, wf;
-  if (axis.method == UnwrapMethod::kHierarchical) {
-    for (size_t i = 1; i < axis.sinusoid_groups.size(); ++i) {
-      const SinusoidGroup& c = plan.sinusoids[axis.sinusoid_groups[i - 1]];
-      const SinusoidGroup& f = plan.sinusoids[axis.sinusoid_groups[i]];
-      const double ratio = f.periods / c.periods;
-      coarse.push_back(axis.sinusoid_groups[i - 1]);
-      fine.push_back(axis.sinusoid_groups[i]);
-      wc.push_back(ratio * ratio * 2.0 / static_cast<double>(c.images.size()));
-      wf.push_back(2.0 / static_cast<double>(f.images.size()));
-    }
-  } else {
-    const SinusoidGroup& f = plan.sinusoids[axis.finest_group];
-    coarse.push_back(axis.finest_group);
-    fine.push_back(axis.finest_group);
-    wc.push_back(0.0);
-    wf.push_back(4.0 * 2.0 / static_cast<double>(f.images.size()));
-  }
-  const float limit = static_cast<float>(max_s * max_s / (sigma_intensity * sigma_intensity));
-  std::atomic<long> removed{0};
+                           std::vector<int>* candidates,
+                           std::vector<float>* temporal) {
+  candidates->clear();
+  temporal->clear();
+  if (!(limit > 0.0f)) return 0;
+  const ConfidenceSteps steps = MakeConfidenceSteps(plan, axis);
+  const cv::Mat_<float>& finest_b = groups[axis.finest_group].modulation;
   const float nan = std::numeric_limits<float>::quiet_NaN();
   const int cols = result->phase.cols;
+  // Per row block, in row order: (flat index, temporal phase) of the candidates.
+  std::vector<std::vector<std::pair<int, float>>> found(result->phase.rows);
+  std::atomic<long> removed{0};
   ParallelForRows(result->phase.rows, [&](int y0, int y1) {
     std::vector<float> v(cols);
     long local = 0;
     for (int y = y0; y < y1; ++y) {
       uint8_t* valid = result->valid[y];
       float* phase = result->phase[y];
-      uint8_t* removed_row = (*removed_mask)[y];
-      float* removed_value = (*removed_phase)[y];
       std::fill(v.begin(), v.end(), 0.0f);
       // v = max over steps of s²/σ_I²; B = 0 gives inf, NaN fails the test below.
-      for (size_t s = 0; s < coarse.size(); ++s) {
-        const float* bc = groups[coarse[s]].modulation[y];
-        const float* bf = groups[fine[s]].modulation[y];
-        const float c = static_cast<float>(wc[s]), f = static_cast<float>(wf[s]);
+      for (size_t s = 0; s < steps.coarse.size(); ++s) {
+        const float* bc = groups[steps.coarse[s]].modulation[y];
+        const float* bf = groups[steps.fine[s]].modulation[y];
+        const float c = steps.coarse_weight[s], f = steps.fine_weight[s];
         for (int x = 0; x < cols; ++x) {
           const float step = c / (bc[x] * bc[x]) + f / (bf[x] * bf[x]);
           v[x] = step > v[x] ? step : v[x];
         }
       }
+      const float* b = finest_b[y];
       for (int x = 0; x < cols; ++x) {
         if (valid[x] && !(v[x] <= limit)) {
+          if (b[x] > min_b) found[y].emplace_back(y * cols + x, phase[x]);
           valid[x] = 0;
-          removed_value[x] = phase[x];
           phase[x] = nan;
-          removed_row[x] = 1;
           ++local;
         }
       }
     }
     removed += local;
   });
+  for (const auto& row : found) {
+    for (const auto& [index, phase] : row) {
+      candidates->push_back(index);
+      temporal->push_back(phase);
+    }
+  }
   return removed.load();
 }
-
 }  // namespace
 
 bool ReconstructOptions::IsValid(std::string* why) const {
@@ -210,6 +260,34 @@ Reconstructor::Reconstructor(const Calibration& calibration,
     triangulator_ =
         std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
   }
+  // The single pass decodes a hierarchical primary axis when the other axis is not used.
+  const AxisPlan& primary = plan_.PrimaryAxis();
+  if (options_.single_pass && primary.method == UnwrapMethod::kHierarchical &&
+      !(options_.use_both_axes && plan_.axes.size() > 1)) {
+    const cv::Size size(calibration_.camera.width, calibration_.camera.height);
+    for (int depth : {8, 16}) {
+      auto& pass = depth == 8 ? decode_8bit_ : decode_16bit_;
+      pass = std::make_unique<DecodePass>(plan_,
+                                          primary,
+                                          depth == 8 ? CV_8UC1 : CV_16UC1,
+                                          size,
+                                          PhaseOptionsFor(depth),
+                                          options_.hierarchical);
+    }
+  }
+}
+
+Reconstructor::~Reconstructor() = default;
+Reconstructor::Reconstructor(Reconstructor&&) noexcept = default;
+Reconstructor& Reconstructor::operator=(Reconstructor&&) noexcept = default;
+
+PhaseShiftOptions Reconstructor::PhaseOptionsFor(int bit_depth) const {
+  PhaseShiftOptions phase_options = options_.phase;
+  const double full_scale = bit_depth == 16 ? 65535.0 : 255.0;
+  phase_options.min_modulation =
+      static_cast<float>(options_.min_modulation_8bit * full_scale / 255.0);
+  phase_options.output_samples = false;  // not used downstream: saves a map write per group
+  return phase_options;
 }
 
 int Reconstructor::primary_extent() const { return Extent(calibration_, plan_.PrimaryAxis().axis); }
@@ -233,153 +311,136 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   }
   out->bit_depth = images[0].depth() == CV_16U ? 16 : 8;
   Progress bar(progress, "reconstruct", 4);
-
-  // Phase of every sinusoid group any axis uses.
-  PhaseShiftOptions phase_options = options_.phase;
+  const PhaseShiftOptions phase_options = PhaseOptionsFor(out->bit_depth);
   const double full_scale = out->bit_depth == 16 ? 65535.0 : 255.0;
-  phase_options.min_modulation =
-      static_cast<float>(options_.min_modulation_8bit * full_scale / 255.0);
-  phase_options.output_samples = false;  // not used downstream: saves a map write per group
-  out->groups.resize(plan_.sinusoids.size());
+  const AxisPlan& primary = plan_.PrimaryAxis();
+  const DecodePass* single_pass = out->bit_depth == 16 ? decode_16bit_.get() : decode_8bit_.get();
+  const int decoded_axes = options_.use_both_axes ? static_cast<int>(plan_.axes.size()) : 1;
+
+  // Sensor noise (and the frame-order check) from a sample of rows.
   auto t = Clock::now();
-  // Sensor noise: from the fit residuals of the groups with N >= 4 (pooled), else from the
-  // phase roughness of the finest group.
-  double variance_sum = 0.0;
-  long variance_pixels = 0;
-  for (const AxisPlan& axis : plan_.axes) {
-    for (int g : axis.sinusoid_groups) {
-      const SinusoidGroup& group = plan_.sinusoids[g];
-      const std::vector<cv::Mat> frames = Gather(images, group.images);
-      ComputeWrappedPhase(frames, group.shifts, phase_options, &out->groups[g]);
-      if (cv::countNonZero(out->groups[g].valid) == 0) {
-        FRINGE_THROW(InvalidArgumentError)
-            << "sinusoid " << ToString(group.axis) << " periods=" << group.periods
-            << ": no pixel has fringe modulation above " << phase_options.min_modulation
-            << " grey levels (projector off, lens covered, or the images are not fringes?)";
-      }
-      if (group.images.size() >= 4) {
-        const double saturation = phase_options.saturation_level < 0.0f
-                                      ? full_scale
-                                      : static_cast<double>(phase_options.saturation_level);
-        const FitResiduals residuals = MeasureFitResiduals(
-            frames, group.shifts, out->groups[g], 4.0 * phase_options.min_modulation, saturation);
-        CheckFrameOrder(group, residuals);
-        if (residuals.pixels > 0) {
-          variance_sum += residuals.sigma_intensity * residuals.sigma_intensity * residuals.pixels;
-          variance_pixels += residuals.pixels;
-        }
+  std::vector<int> decoded_groups;
+  for (int a = 0; a < decoded_axes; ++a) {
+    for (int g : plan_.axes[a].sinusoid_groups) decoded_groups.push_back(g);
+  }
+  const double measured =
+      MeasureNoise(images, plan_, decoded_groups, primary.finest_group, phase_options, full_scale);
+  out->noise_sigma = options_.noise_sigma > 0.0 ? options_.noise_sigma : measured;
+  const float limit = ConfidenceLimit(out->noise_sigma, options_.unwrap_confidence);
+  // Growth candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
+  // s = sqrt(2/N)·σ_I and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; and at least
+  // 3x the validity threshold, since grown pixels keep the noise of their own B.
+  const double finest_steps =
+      static_cast<double>(plan_.sinusoids[primary.finest_group].images.size());
+  const float min_b = static_cast<float>(std::max(
+      5.0 * std::sqrt(2.0 / finest_steps) * out->noise_sigma, 3.0 * phase_options.min_modulation));
+
+  std::vector<int> candidates;
+  std::vector<float> temporal;
+  double unwrap_ms = 0.0;
+  if (single_pass != nullptr) {
+    // Phase, hierarchical unwrapping and the confidence test in one pass over the rows.
+    DecodePassResult pass;
+    single_pass->Run(images,
+                     limit,
+                     min_b,
+                     &out->absolute.phase,
+                     &out->absolute.valid,
+                     &out->wrapped,
+                     &out->modulation,
+                     &out->texture,
+                     &pass);
+    for (size_t i = 0; i < primary.sinusoid_groups.size(); ++i) {
+      if (pass.valid_pixels[i] == 0) {
+        ThrowNoModulation(plan_.sinusoids[primary.sinusoid_groups[i]],
+                          phase_options.min_modulation);
       }
     }
-  }
-  if (options_.noise_sigma > 0.0) {
-    out->noise_sigma = options_.noise_sigma;
-  } else if (variance_pixels > 0) {
-    out->noise_sigma = std::sqrt(variance_sum / static_cast<double>(variance_pixels));
+    out->absolute.periods = plan_.sinusoids[primary.finest_group].periods;
+    out->absolute.order_margin.release();
+    out->groups.clear();
+    out->low_confidence_pixels = pass.low_confidence_pixels;
+    candidates = std::move(pass.candidates);
+    temporal = std::move(pass.temporal);
   } else {
-    const AxisPlan& axis = plan_.PrimaryAxis();
-    out->noise_sigma = EstimateNoiseFromPhaseRoughness(
-        out->groups[axis.finest_group],
-        static_cast<int>(plan_.sinusoids[axis.finest_group].images.size()));
+    // Stage by stage: the phase of every group the decoded axes use.
+    out->groups.resize(plan_.sinusoids.size());
+    for (int g : decoded_groups) {
+      const SinusoidGroup& group = plan_.sinusoids[g];
+      ComputeWrappedPhase(
+          Gather(images, group.images), group.shifts, phase_options, &out->groups[g]);
+      if (cv::countNonZero(out->groups[g].valid) == 0) {
+        ThrowNoModulation(group, phase_options.min_modulation);
+      }
+    }
   }
   out->times.phase_ms = MsSince(t);
   bar.Advance();
 
-  // Temporal unwrapping per axis, then the spatial consistency pass.
+  // Temporal unwrapping per axis (stage by stage), then the spatial consistency pass.
   t = Clock::now();
   double repair_ms = 0.0;
-  for (size_t a = 0; a < plan_.axes.size(); ++a) {
+  for (int a = 0; a < decoded_axes; ++a) {
     const AxisPlan& axis = plan_.axes[a];
-    if (a > 0 && !options_.use_both_axes) break;
     UnwrappedPhase* result = a == 0 ? &out->absolute : &out->absolute_secondary;
-    if (axis.method == UnwrapMethod::kHierarchical) {
-      std::vector<WrappedLevel> levels;
-      for (int g : axis.sinusoid_groups) {
-        levels.push_back({out->groups[g].phase, out->groups[g].valid, plan_.sinusoids[g].periods});
+    if (single_pass == nullptr) {
+      const auto u = Clock::now();
+      if (axis.method == UnwrapMethod::kHierarchical) {
+        std::vector<WrappedLevel> levels;
+        for (int g : axis.sinusoid_groups) {
+          levels.push_back(
+              {out->groups[g].phase, out->groups[g].valid, plan_.sinusoids[g].periods});
+        }
+        UnwrapHierarchical(levels, options_.hierarchical, result);
+      } else {
+        const GrayGroup& gray = plan_.grays[axis.gray_group];
+        const WrappedPhase& finest = out->groups[axis.finest_group];
+        cv::Mat_<float> threshold;
+        if (gray.inverted_images.empty()) GrayThreshold(images, plan_, finest, &threshold);
+        const std::vector<cv::Mat> bits = Gather(images, gray.images);
+        const std::vector<cv::Mat> inverted = Gather(images, gray.inverted_images);
+        // Bit decisions within 2.5 σ_I of the threshold are ambiguous (one per pixel is
+        // tolerated, see GrayCodeOptions); the option is the floor in 8-bit grey levels.
+        GrayCodeOptions gray_options = options_.gray;
+        gray_options.min_contrast = static_cast<float>(
+            std::max(options_.gray.min_contrast * full_scale / 255.0, 2.5 * out->noise_sigma));
+        out->gray = DecodeGrayCode(bits, inverted, threshold, gray_options);
+        const WrappedLevel level{
+            finest.phase, finest.valid, plan_.sinusoids[axis.finest_group].periods};
+        *result = UnwrapWithGrayCode(
+            level, out->gray, gray.bits, Extent(calibration_, axis.axis), gray_options);
       }
-      UnwrapHierarchical(levels, options_.hierarchical, result);
-    } else {
-      const GrayGroup& gray = plan_.grays[axis.gray_group];
-      const WrappedPhase& finest = out->groups[axis.finest_group];
-      cv::Mat_<float> threshold;
-      if (gray.inverted_images.empty()) GrayThreshold(images, plan_, finest, &threshold);
-      const std::vector<cv::Mat> bits = Gather(images, gray.images);
-      const std::vector<cv::Mat> inverted = Gather(images, gray.inverted_images);
-      // Bit decisions within 2.5 σ_I of the threshold are ambiguous (one per pixel is
-      // tolerated, see GrayCodeOptions); the option is the floor in 8-bit grey levels.
-      GrayCodeOptions gray_options = options_.gray;
-      gray_options.min_contrast = static_cast<float>(
-          std::max(options_.gray.min_contrast * full_scale / 255.0, 2.5 * out->noise_sigma));
-      out->gray = DecodeGrayCode(bits, inverted, threshold, gray_options);
-      const WrappedLevel level{
-          finest.phase, finest.valid, plan_.sinusoids[axis.finest_group].periods};
-      *result = UnwrapWithGrayCode(
-          level, out->gray, gray.bits, Extent(calibration_, axis.axis), gray_options);
+      const float axis_min_b =
+          a == 0 ? min_b
+                 : static_cast<float>(std::max(
+                       5.0 *
+                           std::sqrt(2.0 / static_cast<double>(
+                                               plan_.sinusoids[axis.finest_group].images.size())) *
+                           out->noise_sigma,
+                       3.0 * phase_options.min_modulation));
+      out->low_confidence_pixels = ApplyUnwrapConfidence(
+          plan_, axis, out->groups, limit, axis_min_b, result, &candidates, &temporal);
+      unwrap_ms += MsSince(u);
     }
-    cv::Mat_<uint8_t> low_confidence;
-    cv::Mat_<float> low_confidence_phase;
-    out->low_confidence_pixels = ApplyUnwrapConfidence(plan_,
-                                                       axis,
-                                                       out->groups,
-                                                       out->noise_sigma,
-                                                       options_.unwrap_confidence,
-                                                       result,
-                                                       &low_confidence,
-                                                       &low_confidence_phase);
-    // Spatial consistency. Pixels that no neighbour direction confirms are dropped (after an
-    // optional majority-vote repair); then the pixels dropped by the confidence test take the
-    // order a smooth surface predicts from their unwrapped neighbours, where that prediction
-    // is unambiguous and agrees with their own temporal estimate (order_growth.h).
     const auto r = Clock::now();
-    long contradicted = 0;
-    const long unconfirmed = FindOrderOutliers(
-        &result->phase, result->valid, &out->unconfirmed, options_.outliers, &contradicted);
-    out->repair = {};
-    if (options_.repair_fringe_orders && contradicted > 0) {
-      out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
-      out->order_outliers =
-          FindOrderOutliers(&result->phase, result->valid, &out->unconfirmed, options_.outliers);
-    } else {
-      out->order_outliers = unconfirmed;
-    }
-    if (options_.remove_order_outliers && out->order_outliers > 0) {
-      InvalidatePixels(out->unconfirmed, &result->phase, &result->valid);
-    } else {
-      out->order_outliers = 0;
-    }
-    out->grown_pixels = 0;
-    if (options_.growth.max_layers > 0) {
-      // Candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
-      // s = sqrt(2/N)·σ_I and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; and at
-      // least 3x the validity threshold, since grown pixels keep the noise of their own B.
-      const WrappedPhase& finest = out->groups[axis.finest_group];
-      const double steps = static_cast<double>(plan_.sinusoids[axis.finest_group].images.size());
-      const float min_b = static_cast<float>(std::max(
-          5.0 * std::sqrt(2.0 / steps) * out->noise_sigma, 3.0 * phase_options.min_modulation));
-      // Only the pixels dropped by the confidence test, each checked against its own
-      // temporal estimate (see GrowFringeOrders): contradicted pixels stay dropped.
-      cv::Mat_<uint8_t> candidates = (finest.modulation > min_b) & low_confidence;
-      out->grown_pixels = GrowFringeOrders(finest.phase,
-                                           candidates,
-                                           &result->phase,
-                                           &result->valid,
-                                           options_.growth,
-                                           &low_confidence_phase);
-    }
+    const cv::Mat_<float>& wrapped =
+        single_pass != nullptr ? out->wrapped : out->groups[axis.finest_group].phase;
+    CheckFringeOrders(wrapped, result, &candidates, &temporal, out);
     repair_ms += MsSince(r);
   }
   out->times.repair_ms = repair_ms;
-  out->times.unwrap_ms = MsSince(t) - repair_ms;
+  out->times.unwrap_ms = unwrap_ms;
   bar.Advance();
 
   // Geometry.
   t = Clock::now();
-  const AxisPlan& primary = plan_.PrimaryAxis();
-  PhaseToProjector(out->absolute.phase,
-                   Extent(calibration_, primary.axis),
-                   out->absolute.periods,
-                   &out->projector_coord);
+  const float scale = static_cast<float>(Extent(calibration_, primary.axis) /
+                                         (2.0 * std::numbers::pi * out->absolute.periods));
+  std::atomic<long> points{0};
   if (options_.use_both_axes && plan_.axes.size() > 1) {
-    cv::Mat_<float> secondary;
+    cv::Mat_<float> coord, secondary;
+    PhaseToProjector(
+        out->absolute.phase, Extent(calibration_, primary.axis), out->absolute.periods, &coord);
     PhaseToProjector(out->absolute_secondary.phase,
                      Extent(calibration_, plan_.axes[1].axis),
                      out->absolute_secondary.periods,
@@ -388,24 +449,47 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
     cv::bitwise_and(out->absolute.valid, out->absolute_secondary.valid, both);
     const bool x_first = primary.axis == Axis::kX;
     TriangulateColumnRow(calibration_,
-                         x_first ? out->projector_coord : secondary,
-                         x_first ? secondary : out->projector_coord,
+                         x_first ? coord : secondary,
+                         x_first ? secondary : coord,
                          both,
                          &out->xyz,
                          &out->valid);
+    points = cv::countNonZero(out->valid);
   } else {
-    triangulator_->Triangulate(out->projector_coord, out->absolute.valid, &out->xyz, &out->valid);
+    // Projector coordinate u = Φ·extent/(2π·periods) row by row, straight into the
+    // triangulation (no full-frame coordinate map).
+    out->xyz.create(size);
+    out->valid.create(size);
+    ParallelForRows(size.height, [&](int y0, int y1) {
+      std::vector<float> coord(size.width);
+      triangulator_->TriangulateRows(y0, y1, [&](int y) {
+        const float* phase = out->absolute.phase[y];
+        for (int x = 0; x < size.width; ++x) coord[x] = phase[x] * scale;
+        return Triangulator::TriangulationRow{coord.data(),
+                                              out->absolute.valid[y],
+                                              reinterpret_cast<float*>(out->xyz[y]),
+                                              out->valid[y]};
+      });
+      long local = 0;
+      for (int y = y0; y < y1; ++y) {
+        const uint8_t* v = out->valid[y];
+        for (int x = 0; x < size.width; ++x) local += v[x];
+      }
+      points += local;
+    });
   }
+  out->noisy_points = 0;
   if (options_.max_point_sigma_mm > 0.0) {
     // σ_r = |dr/du|·σ_u, σ_u = (extent/periods)·sqrt(2/N)·σ_I/(2π·B) with the measured B.
-    const cv::Mat_<float> sigma = PredictRangeSigma(
-        *this, out->xyz, out->groups[primary.finest_group].modulation, out->noise_sigma);
-    const float limit = static_cast<float>(options_.max_point_sigma_mm);
+    const cv::Mat_<float>& modulation =
+        single_pass != nullptr ? out->modulation : out->groups[primary.finest_group].modulation;
+    const cv::Mat_<float> sigma = PredictRangeSigma(*this, out->xyz, modulation, out->noise_sigma);
+    const float max_sigma = static_cast<float>(options_.max_point_sigma_mm);
     const float nan = std::numeric_limits<float>::quiet_NaN();
     long dropped = 0;
     for (int y = 0; y < out->xyz.rows; ++y) {
       for (int x = 0; x < out->xyz.cols; ++x) {
-        if (out->valid(y, x) && !(sigma(y, x) <= limit)) {
+        if (out->valid(y, x) && !(sigma(y, x) <= max_sigma)) {
           out->valid(y, x) = 0;
           out->xyz(y, x) = cv::Vec3f(nan, nan, nan);
           ++dropped;
@@ -413,18 +497,55 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       }
     }
     out->noisy_points = dropped;
+    points -= dropped;
   }
   out->times.triangulate_ms = MsSince(t);
   bar.Advance();
 
-  const WrappedPhase& finest = out->groups[primary.finest_group];
-  out->wrapped = finest.phase;
+  if (single_pass == nullptr) {
+    const WrappedPhase& finest = out->groups[primary.finest_group];
+    out->wrapped = finest.phase;
+    out->modulation = finest.modulation;
+    cv::add(finest.offset, finest.modulation, out->texture);
+  }
   out->unwrapped = out->absolute.phase;
-  out->modulation = finest.modulation;
-  cv::add(finest.offset, finest.modulation, out->texture);
-  out->points = cv::countNonZero(out->valid);
+  out->points = points.load();
   out->times.total_ms = MsSince(start);
   bar.Advance();
+}
+
+// Spatial consistency of one axis. Pixels that no neighbour direction confirms are dropped
+// (after an optional majority-vote repair); then the pixels dropped by the confidence test
+// take the order a smooth surface predicts from their unwrapped neighbours, where that
+// prediction is unambiguous and agrees with their own temporal estimate (order_growth.h).
+void Reconstructor::CheckFringeOrders(const cv::Mat_<float>& wrapped,
+                                      UnwrappedPhase* result,
+                                      std::vector<int>* candidates,
+                                      std::vector<float>* temporal,
+                                      Reconstruction* out) const {
+  long contradicted = 0;
+  const long unconfirmed = FindOrderOutliers(
+      &result->phase, result->valid, &out->unconfirmed, options_.outliers, &contradicted);
+  out->repair = {};
+  if (options_.repair_fringe_orders && contradicted > 0) {
+    out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
+    out->order_outliers =
+        FindOrderOutliers(&result->phase, result->valid, &out->unconfirmed, options_.outliers);
+  } else {
+    out->order_outliers = unconfirmed;
+  }
+  if (options_.remove_order_outliers && out->order_outliers > 0) {
+    InvalidatePixels(out->unconfirmed, &result->phase, &result->valid);
+  } else {
+    out->order_outliers = 0;
+  }
+  out->grown_pixels = 0;
+  if (options_.growth.max_layers > 0 && !candidates->empty()) {
+    // Only the pixels dropped by the confidence test, each checked against its own temporal
+    // estimate (see GrowFringeOrders): contradicted pixels stay dropped.
+    out->grown_pixels = GrowFringeOrders(
+        wrapped, candidates, temporal, &result->phase, &result->valid, options_.growth);
+  }
 }
 
 Reconstruction ReconstructScan(const Scan& scan,

@@ -27,6 +27,7 @@
 namespace fringe {
 
 struct Scan;
+class DecodePass;
 
 /// Options of the whole reconstruction; every stage's options are composed here.
 struct ReconstructOptions {
@@ -70,25 +71,31 @@ struct ReconstructOptions {
   /// With both axes decoded, triangulate from column and row by least squares (slower)
   /// instead of from the column alone.
   bool use_both_axes = false;
+  /// Decode a hierarchical scan in one pass over the rows (decode_pass.h: every stage while a
+  /// row is in cache; the same result). false: stage by stage, keeping every group's full
+  /// maps in Reconstruction::groups (for inspection; slower).
+  bool single_pass = true;
 
   bool IsValid(std::string* why) const;
 };
 
 /// Wall time of each stage of one reconstruction, milliseconds.
+/// The single pass (decode_pass.h) counts phase and hierarchical unwrapping as phase_ms.
 struct StageTimes {
   double phase_ms = 0, unwrap_ms = 0, repair_ms = 0, triangulate_ms = 0, total_ms = 0;
 };
 
 /// Result of a reconstruction; also holds the buffers reused by the next frame.
 struct Reconstruction {
-  cv::Mat_<cv::Vec3f> xyz;            ///< H×W, mm, camera frame; NaN where invalid.
-  cv::Mat_<uint8_t> valid;            ///< H×W, 1 = a 3D point.
-  cv::Mat_<float> wrapped;            ///< H×W, wrapped phase of the finest group, rad.
-  cv::Mat_<float> unwrapped;          ///< H×W, absolute phase of the finest group, rad.
-  cv::Mat_<float> projector_coord;    ///< H×W, projector column (or row), pixels.
-  cv::Mat_<float> modulation;         ///< H×W, B of the finest group, input units.
-  cv::Mat_<float> texture;            ///< H×W, A + B of the finest group (white-lit brightness).
-  std::vector<WrappedPhase> groups;   ///< per sinusoid group of the plan.
+  cv::Mat_<cv::Vec3f> xyz;     ///< H×W, mm, camera frame; NaN where invalid.
+  cv::Mat_<uint8_t> valid;     ///< H×W, 1 = a 3D point.
+  cv::Mat_<float> wrapped;     ///< H×W, wrapped phase of the finest group, rad.
+  cv::Mat_<float> unwrapped;   ///< H×W, absolute phase of the finest group, rad.
+  cv::Mat_<float> modulation;  ///< H×W, B of the finest group, input units.
+  cv::Mat_<float> texture;     ///< H×W, A + B of the finest group (white-lit brightness).
+  /// Per sinusoid group of the plan, as full maps, when decoded stage by stage (Gray code,
+  /// both axes); empty when the single pass decoded a hierarchical scan (decode_pass.h).
+  std::vector<WrappedPhase> groups;
   UnwrappedPhase absolute;            ///< of the primary axis.
   UnwrappedPhase absolute_secondary;  ///< of the second axis when decoded.
   GrayCodeDecode gray;                ///< when the Gray-code method ran.
@@ -113,6 +120,9 @@ class Reconstructor {
   Reconstructor(const Calibration& calibration,
                 std::span<const PatternSpec> patterns,
                 const ReconstructOptions& options = {});
+  ~Reconstructor();
+  Reconstructor(Reconstructor&&) noexcept;
+  Reconstructor& operator=(Reconstructor&&) noexcept;
 
   /// images: one per pattern, in pattern order, CV_8UC1 or CV_16UC1, camera size. Reuses
   /// `out`'s buffers. Throws InvalidArgumentError on a count, size or depth mismatch, naming
@@ -128,11 +138,20 @@ class Reconstructor {
   int primary_extent() const;
 
  private:
+  PhaseShiftOptions PhaseOptionsFor(int bit_depth) const;
+  void CheckFringeOrders(const cv::Mat_<float>& wrapped,
+                         UnwrappedPhase* result,
+                         std::vector<int>* candidates,
+                         std::vector<float>* temporal,
+                         Reconstruction* out) const;
+
   Calibration calibration_;
   std::vector<PatternSpec> patterns_;
   ReconstructOptions options_;
   ScanPlan plan_;
   std::unique_ptr<Triangulator> triangulator_;
+  /// Single-pass decoders for 8- and 16-bit images (hierarchical primary axis only).
+  std::unique_ptr<DecodePass> decode_8bit_, decode_16bit_;
 };
 
 /// Loads nothing: reconstructs an already loaded scan (see io/scan.h LoadScan).

@@ -86,6 +86,50 @@ INSTANTIATE_TEST_SUITE_P(
                       LawCase{"plane_3step_16_1_sigma1", "plane", {16, 1}, 3, 0, 1.0}),
     [](const auto& info) { return info.param.name; });
 
+// The single pass (decode_pass.h) and the stage-by-stage path compute the same thing: every
+// point equal to float rounding (the same float operations in the same order; 1e-4 mm
+// allows for a different order of the last additions), the same validity and counters.
+TEST(ReconstructTest, SinglePassEqualsStageByStage) {
+  const Scene scene = SmallScene("demo", 480, 2.0);  // σ = 2: low-confidence and grown pixels
+  PatternSetOptions set;
+  set.periods = {1, 8, 64};
+  set.steps = 4;
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+  ReconstructOptions staged_options;
+  staged_options.single_pass = false;
+  Reconstruction fused, staged;
+  Reconstructor(scene.calibration, patterns).Reconstruct(sim.images, &fused);
+  Reconstructor(scene.calibration, patterns, staged_options).Reconstruct(sim.images, &staged);
+  EXPECT_TRUE(fused.groups.empty());
+  EXPECT_EQ(staged.groups.size(), 3u);
+  EXPECT_GT(fused.low_confidence_pixels, 0);
+  EXPECT_GT(fused.grown_pixels, 0);
+  EXPECT_EQ(fused.low_confidence_pixels, staged.low_confidence_pixels);
+  EXPECT_EQ(fused.grown_pixels, staged.grown_pixels);
+  EXPECT_EQ(fused.order_outliers, staged.order_outliers);
+  EXPECT_EQ(fused.points, staged.points);
+  EXPECT_DOUBLE_EQ(fused.noise_sigma, staged.noise_sigma);
+  EXPECT_EQ(cv::countNonZero(fused.valid != staged.valid), 0);
+  double max_diff = 0.0;
+  for (int y = 0; y < fused.xyz.rows; ++y)
+    for (int x = 0; x < fused.xyz.cols; ++x)
+      if (fused.valid(y, x)) {
+        max_diff = std::max(max_diff, cv::norm(fused.xyz(y, x) - staged.xyz(y, x)));
+      }
+  EXPECT_LE(max_diff, 1e-4);
+  for (const auto& [a, b] : {std::pair{&fused.wrapped, &staged.wrapped},
+                             std::pair{&fused.modulation, &staged.modulation},
+                             std::pair{&fused.texture, &staged.texture}}) {
+    cv::Mat diff;
+    cv::absdiff(*a, *b, diff);
+    cv::patchNaNs(diff, 0.0);
+    double worst = 0.0;
+    cv::minMaxLoc(diff, nullptr, &worst);
+    EXPECT_LE(worst, 1e-4);
+  }
+}
+
 TEST(ReconstructTest, SixteenBitScanIsNotReducedToEightBits) {
   Scene scene = SmallScene("plane", 320, 0.0);
   scene.sensor.bit_depth = 16;

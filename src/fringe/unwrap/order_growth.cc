@@ -45,19 +45,54 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
   std::string why;
   FRINGE_CHECK(options.IsValid(&why)) << "GrowFringeOrders: " << why;
 
+  // Candidates (usually a few % of the pixels) as a list.
+  std::vector<int> candidates;
+  std::vector<float> estimates;
+  for (int y = 0; y < wrapped.rows; ++y) {
+    const uint8_t* v = (*valid)[y];
+    const uint8_t* wv = wrapped_valid[y];
+    for (int x = 0; x < wrapped.cols; ++x) {
+      if (!v[x] && wv[x]) {
+        candidates.push_back(y * wrapped.cols + x);
+        if (temporal) estimates.push_back((*temporal)(y, x));
+      }
+    }
+  }
+  return GrowFringeOrders(
+      wrapped, &candidates, temporal ? &estimates : nullptr, absolute, valid, options);
+}
+
+long GrowFringeOrders(const cv::Mat_<float>& wrapped,
+                      std::vector<int>* candidate_list,
+                      std::vector<float>* temporal_list,
+                      cv::Mat_<float>* absolute,
+                      cv::Mat_<uint8_t>* valid,
+                      const OrderGrowthOptions& options) {
+  FRINGE_CHECK(absolute != nullptr && valid != nullptr && candidate_list != nullptr)
+      << "GrowFringeOrders: null map";
+  FRINGE_CHECK(wrapped.size() == absolute->size() && wrapped.size() == valid->size())
+      << "GrowFringeOrders: map sizes differ (wrapped " << wrapped.cols << "x" << wrapped.rows
+      << ", absolute " << absolute->cols << "x" << absolute->rows << ")";
+  FRINGE_CHECK(temporal_list == nullptr || temporal_list->size() == candidate_list->size())
+      << "GrowFringeOrders: " << temporal_list->size() << " temporal estimates for "
+      << candidate_list->size() << " candidates";
+  std::string why;
+  FRINGE_CHECK(options.IsValid(&why)) << "GrowFringeOrders: " << why;
+  const long total = static_cast<long>(wrapped.total());
+  for (int index : *candidate_list) {
+    FRINGE_CHECK(index >= 0 && index < total)
+        << "GrowFringeOrders: candidate index " << index << " outside the " << wrapped.cols << "x"
+        << wrapped.rows << " map";
+  }
+
   static constexpr int kDirections[8][2] = {
       {-1, -1}, {-1, 0}, {-1, 1}, {0, -1}, {0, 1}, {1, -1}, {1, 0}, {1, 1}};
   constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
   const int rows = wrapped.rows, cols = wrapped.cols;
-  // Candidates (usually a few % of the pixels) as a list; each layer decides them all on the
-  // map as it was before the layer, then applies the decisions.
-  std::vector<int> candidates;
-  for (int y = 0; y < rows; ++y) {
-    const uint8_t* v = (*valid)[y];
-    const uint8_t* wv = wrapped_valid[y];
-    for (int x = 0; x < cols; ++x)
-      if (!v[x] && wv[x]) candidates.push_back(y * cols + x);
-  }
+  // Each layer decides every candidate on the map as it was before the layer, then applies
+  // the decisions.
+  std::vector<int>& candidates = *candidate_list;
+  const bool with_temporal = temporal_list != nullptr;
   std::vector<float> decided(candidates.size());
   long added_total = 0;
   for (int layer = 0; layer < options.max_layers && !candidates.empty(); ++layer) {
@@ -87,8 +122,8 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
           for (int j = 0; j < count; ++j)
             close &= std::abs(phi - predictions[j]) < options.tolerance_rad;
           const bool agrees_with_temporal =
-              temporal == nullptr ||
-              std::abs(phi - (*temporal)(y, x)) < static_cast<float>(std::numbers::pi);
+              !with_temporal ||
+              std::abs(phi - (*temporal_list)[i]) < static_cast<float>(std::numbers::pi);
           if (close && agrees_with_temporal) result = phi;
         }
         decided[i] = result;
@@ -104,10 +139,12 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
         (*valid)(y, x) = 1;
         ++added;
       } else {
+        if (with_temporal) (*temporal_list)[kept] = (*temporal_list)[i];
         candidates[kept++] = candidates[i];
       }
     }
     candidates.resize(kept);
+    if (with_temporal) temporal_list->resize(kept);
     added_total += added;
     if (added == 0) break;
   }

@@ -18,6 +18,7 @@
 #include <opencv2/core.hpp>
 
 #include <string>
+#include <vector>
 
 namespace fringe {
 
@@ -43,5 +44,17 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
                       cv::Mat_<uint8_t>* valid,
                       const OrderGrowthOptions& options = {},
                       const cv::Mat_<float>* temporal = nullptr);
+
+/// As above for callers that already hold the candidates as a list: `candidates` are flat
+/// indices y·W + x of pixels with a valid wrapped phase and no absolute phase, `temporal`
+/// (optional, same length) their temporal estimates (NaN = none). Both lists are consumed:
+/// on return they hold the candidates that were not added. Throws InvalidArgumentError on
+/// size mismatches, an index outside the map, null pointers or invalid options.
+long GrowFringeOrders(const cv::Mat_<float>& wrapped,
+                      std::vector<int>* candidates,
+                      std::vector<float>* temporal,
+                      cv::Mat_<float>* absolute,
+                      cv::Mat_<uint8_t>* valid,
+                      const OrderGrowthOptions& options = {});
 
 }  // namespace fringe

@@ -111,6 +111,38 @@ TEST(OrderGrowthTest, TemporalEstimatesMustAgree) {
   }
 }
 
+// The list interface decides exactly as the mask interface, and hands back the candidates
+// it did not add.
+TEST(OrderGrowthTest, CandidateListEqualsMask) {
+  auto rng = testing::TestRng();
+  Maps m = MakeMaps(0.05, 40, 46, 1e9, 0.0, &rng);
+  Maps l = m;
+  l.absolute = m.absolute.clone();
+  l.valid = m.valid.clone();
+  cv::Mat_<float> temporal(m.wrapped.size(), NAN);
+  std::vector<int> candidates;
+  std::vector<float> estimates;
+  for (int y = 0; y < 80; ++y) {
+    for (int x = 40; x < 46; ++x) {
+      temporal(y, x) = static_cast<float>(Truth(y, x) + (y % 2 ? kTwoPi : 0.3));
+      candidates.push_back(y * 100 + x);
+      estimates.push_back(temporal(y, x));
+    }
+  }
+  const long by_mask =
+      GrowFringeOrders(m.wrapped, m.wrapped_valid, &m.absolute, &m.valid, {}, &temporal);
+  const long by_list = GrowFringeOrders(l.wrapped, &candidates, &estimates, &l.absolute, &l.valid);
+  EXPECT_GT(by_mask, 0);
+  EXPECT_EQ(by_list, by_mask);
+  EXPECT_EQ(static_cast<long>(candidates.size()), 80 * 6 - by_list);
+  EXPECT_EQ(estimates.size(), candidates.size());
+  EXPECT_EQ(cv::countNonZero(m.valid != l.valid), 0);
+  std::vector<int> outside = {80 * 100};
+  EXPECT_THROW_MSG(GrowFringeOrders(l.wrapped, &outside, nullptr, &l.absolute, &l.valid),
+                   InvalidArgumentError,
+                   "candidate index 8000 outside the 100x80 map");
+}
+
 TEST(OrderGrowthTest, BadInputs) {
   cv::Mat_<float> w(4, 4, 0.0f), a(4, 5, 0.0f);
   cv::Mat_<uint8_t> wv(4, 4, uint8_t{1}), v(4, 5, uint8_t{1});

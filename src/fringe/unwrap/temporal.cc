@@ -97,6 +97,57 @@ UnwrappedPhase UnwrapHierarchical(std::span<const WrappedLevel> levels,
   return out;
 }
 
+HierarchicalUnwrapper::HierarchicalUnwrapper(std::span<const double> periods,
+                                             const HierarchicalOptions& options) {
+  std::string why;
+  FRINGE_CHECK(options.IsValid(&why)) << "UnwrapHierarchical: options: " << why;
+  FRINGE_CHECK(!periods.empty()) << "UnwrapHierarchical: no levels given";
+  for (size_t i = 0; i < periods.size(); ++i) {
+    FRINGE_CHECK(std::isfinite(periods[i]) && periods[i] > 0.0)
+        << "UnwrapHierarchical: level " << i << ": periods must be finite and > 0, got "
+        << periods[i];
+  }
+  // Coarse to fine; ties are caller mistakes (the same level twice).
+  order_.resize(periods.size());
+  std::iota(order_.begin(), order_.end(), size_t{0});
+  std::stable_sort(
+      order_.begin(), order_.end(), [&](size_t a, size_t b) { return periods[a] < periods[b]; });
+  for (size_t j = 1; j < order_.size(); ++j) {
+    FRINGE_CHECK(periods[order_[j]] != periods[order_[j - 1]])
+        << "UnwrapHierarchical: levels " << order_[j - 1] << " and " << order_[j]
+        << " both have periods " << periods[order_[j]];
+  }
+  const double coarsest = periods[order_[0]];
+  FRINGE_CHECK(coarsest <= 1.0)
+      << "UnwrapHierarchical: level " << order_[0] << " (periods " << coarsest
+      << ") is the coarsest level; it must have periods <= 1 to be absolute without ambiguity";
+  const double cut = std::isnan(options.coarse_cut_rad) ? std::numbers::pi * (1.0 + coarsest)
+                                                        : options.coarse_cut_rad;
+  cut_low_ = static_cast<float>(cut - 2.0 * std::numbers::pi);
+  // ratio_[j]: p_j / p_{j-1} along the sorted chain.
+  ratio_.assign(order_.size(), 1.0f);
+  for (size_t j = 1; j < order_.size(); ++j) {
+    ratio_[j] = static_cast<float>(periods[order_[j]] / periods[order_[j - 1]]);
+  }
+  min_margin_ = options.min_order_margin;
+  finest_periods_ = periods[order_.back()];
+}
+
+void HierarchicalUnwrapper::UnwrapRow(std::span<const float* const> phases,
+                                      std::span<const uint8_t* const> valid,
+                                      int cols,
+                                      float* phase_out,
+                                      float* margin,
+                                      uint8_t* valid_out) const {
+  const size_t first = order_[0];
+  CoarseRow(phases[first], valid[first], cut_low_, cols, phase_out, margin, valid_out);
+  for (size_t j = 1; j < order_.size(); ++j) {
+    const size_t i = order_[j];
+    FineRow(phases[i], valid[i], ratio_[j], cols, phase_out, margin, valid_out);
+  }
+  FinishRow(min_margin_, cols, phase_out, margin, valid_out);
+}
+
 void UnwrapHierarchical(std::span<const WrappedLevel> levels,
                         const HierarchicalOptions& options,
                         UnwrappedPhase* out) {
@@ -105,6 +156,7 @@ void UnwrapHierarchical(std::span<const WrappedLevel> levels,
   FRINGE_CHECK(options.IsValid(&why)) << "UnwrapHierarchical: options: " << why;
   FRINGE_CHECK(!levels.empty()) << "UnwrapHierarchical: no levels given";
   const cv::Size size = levels[0].phase.size();
+  std::vector<double> periods;
   for (size_t i = 0; i < levels.size(); ++i) {
     const WrappedLevel& level = levels[i];
     FRINGE_CHECK(!level.phase.empty()) << "UnwrapHierarchical: level " << i << ": empty phase map";
@@ -114,67 +166,28 @@ void UnwrapHierarchical(std::span<const WrappedLevel> levels,
     FRINGE_CHECK(level.valid.empty() || level.valid.size() == size)
         << "UnwrapHierarchical: level " << i << ": valid mask is " << level.valid.cols << "x"
         << level.valid.rows << ", its phase map is " << size.width << "x" << size.height;
-    FRINGE_CHECK(std::isfinite(level.periods) && level.periods > 0.0)
-        << "UnwrapHierarchical: level " << i << ": periods must be finite and > 0, got "
-        << level.periods;
+    periods.push_back(level.periods);
   }
-
-  // Coarse to fine; ties are caller mistakes (the same level twice).
-  std::vector<size_t> order(levels.size());
-  std::iota(order.begin(), order.end(), size_t{0});
-  std::stable_sort(order.begin(), order.end(), [&](size_t a, size_t b) {
-    return levels[a].periods < levels[b].periods;
-  });
-  for (size_t j = 1; j < order.size(); ++j) {
-    FRINGE_CHECK(levels[order[j]].periods != levels[order[j - 1]].periods)
-        << "UnwrapHierarchical: levels " << order[j - 1] << " and " << order[j]
-        << " both have periods " << levels[order[j]].periods;
-  }
-  const WrappedLevel& coarsest = levels[order[0]];
-  FRINGE_CHECK(coarsest.periods <= 1.0)
-      << "UnwrapHierarchical: level " << order[0] << " (periods " << coarsest.periods
-      << ") is the coarsest level; it must have periods <= 1 to be absolute without ambiguity";
-
-  const double cut = std::isnan(options.coarse_cut_rad)
-                         ? std::numbers::pi * (1.0 + coarsest.periods)
-                         : options.coarse_cut_rad;
-  const float cut_low = static_cast<float>(cut - 2.0 * std::numbers::pi);
-  // ratio[j]: p_j / p_{j-1} along the sorted chain.
-  std::vector<float> ratio(order.size(), 1.0f);
-  for (size_t j = 1; j < order.size(); ++j) {
-    ratio[j] = static_cast<float>(levels[order[j]].periods / levels[order[j - 1]].periods);
-  }
-  const float min_margin = options.min_order_margin;
-
+  const HierarchicalUnwrapper unwrapper(periods, options);
   out->phase.create(size);
   out->valid.create(size);
   out->order_margin.create(size);
-  out->periods = levels[order.back()].periods;
+  out->periods = unwrapper.finest_periods();
   const int cols = size.width;
-
   ParallelForRows(size.height, [&](int row_begin, int row_end) {
+    std::vector<const float*> phases(levels.size());
+    std::vector<const uint8_t*> valid(levels.size());
     for (int y = row_begin; y < row_end; ++y) {
-      float* phi_out = out->phase.ptr<float>(y);
-      float* margin = out->order_margin.ptr<float>(y);
-      uint8_t* ok = out->valid.ptr<uint8_t>(y);
-      CoarseRow(coarsest.phase.ptr<float>(y),
-                coarsest.valid.empty() ? nullptr : coarsest.valid.ptr<uint8_t>(y),
-                cut_low,
-                cols,
-                phi_out,
-                margin,
-                ok);
-      for (size_t j = 1; j < order.size(); ++j) {
-        const WrappedLevel& level = levels[order[j]];
-        FineRow(level.phase.ptr<float>(y),
-                level.valid.empty() ? nullptr : level.valid.ptr<uint8_t>(y),
-                ratio[j],
-                cols,
-                phi_out,
-                margin,
-                ok);
+      for (size_t i = 0; i < levels.size(); ++i) {
+        phases[i] = levels[i].phase.ptr<float>(y);
+        valid[i] = levels[i].valid.empty() ? nullptr : levels[i].valid.ptr<uint8_t>(y);
       }
-      FinishRow(min_margin, cols, phi_out, margin, ok);
+      unwrapper.UnwrapRow(phases,
+                          valid,
+                          cols,
+                          out->phase.ptr<float>(y),
+                          out->order_margin.ptr<float>(y),
+                          out->valid.ptr<uint8_t>(y));
     }
   });
 }

@@ -18,6 +18,7 @@
 #include <limits>
 #include <span>
 #include <string>
+#include <vector>
 
 namespace fringe {
 
@@ -83,5 +84,34 @@ UnwrappedPhase UnwrapHierarchical(std::span<const WrappedLevel> levels,
 void UnwrapHierarchical(std::span<const WrappedLevel> levels,
                         const HierarchicalOptions& options,
                         UnwrappedPhase* out);
+
+/// The chain of UnwrapHierarchical prepared once for a set of levels' periods, for callers
+/// that walk the image row by row inside their own loop. Same results as UnwrapHierarchical.
+class HierarchicalUnwrapper {
+ public:
+  /// `periods` of the levels in the caller's order. Throws InvalidArgumentError (naming the
+  /// level index) as UnwrapHierarchical does for the periods and the options.
+  explicit HierarchicalUnwrapper(std::span<const double> periods,
+                                 const HierarchicalOptions& options = {});
+
+  /// One row: `phases[i]` / `valid[i]` (may be null: finite phases are valid) are row i of
+  /// level i, in the order given at construction, `cols` pixels each. Writes the absolute
+  /// phase (NaN where invalid), the order margin and the validity of the row.
+  void UnwrapRow(std::span<const float* const> phases,
+                 std::span<const uint8_t* const> valid,
+                 int cols,
+                 float* phase_out,
+                 float* margin,
+                 uint8_t* valid_out) const;
+
+  double finest_periods() const { return finest_periods_; }
+
+ private:
+  std::vector<size_t> order_;  ///< level indices, coarse to fine.
+  std::vector<float> ratio_;   ///< periods ratio of each step along the chain.
+  float cut_low_ = 0.0f;
+  float min_margin_ = 0.0f;
+  double finest_periods_ = 1.0;
+};
 
 }  // namespace fringe

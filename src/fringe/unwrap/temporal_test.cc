@@ -260,6 +260,38 @@ TEST(UnwrapHierarchical, CallerOwnedBuffersAreReusedAndMatch) {
   EXPECT_EQ(cv::countNonZero(diff), 0);
 }
 
+// The row interface is the same chain: identical values, levels given in any order.
+TEST(HierarchicalUnwrapper, RowsEqualUnwrapHierarchical) {
+  constexpr int kCols = 320, kRows = 24;
+  std::mt19937_64 rng = testing::TestRng();
+  std::vector<WrappedLevel> levels = {MakeLevel(64, kCols, kRows, 0.1, &rng),
+                                      MakeLevel(1, kCols, kRows, 0.1, &rng),
+                                      MakeLevel(8, kCols, kRows, 0.1, &rng)};
+  const UnwrappedPhase whole = UnwrapHierarchical(levels);
+  const std::vector<double> periods = {64, 1, 8};
+  const HierarchicalUnwrapper unwrapper(periods);
+  EXPECT_EQ(unwrapper.finest_periods(), 64);
+  std::vector<float> phase(kCols), margin(kCols);
+  std::vector<uint8_t> valid(kCols);
+  for (int y = 0; y < kRows; ++y) {
+    const float* phases[] = {levels[0].phase[y], levels[1].phase[y], levels[2].phase[y]};
+    const uint8_t* valids[] = {levels[0].valid[y], nullptr, levels[2].valid[y]};
+    unwrapper.UnwrapRow(phases, valids, kCols, phase.data(), margin.data(), valid.data());
+    for (int x = 0; x < kCols; ++x) {
+      ASSERT_EQ(valid[x], whole.valid(y, x));
+      if (valid[x]) {
+        ASSERT_EQ(phase[x], whole.phase(y, x));
+      }
+    }
+  }
+  EXPECT_THROW_MSG(HierarchicalUnwrapper(std::vector<double>{8, 64}),
+                   InvalidArgumentError,
+                   "must have periods <= 1");
+  EXPECT_THROW_MSG(HierarchicalUnwrapper(std::vector<double>{1, -2}),
+                   InvalidArgumentError,
+                   "level 1: periods must be finite and > 0");
+}
+
 TEST(UnwrapHierarchical, BadInputsThrow) {
   const WrappedLevel a = MakeLevel(1, 32, 4), b = MakeLevel(8, 32, 4);
   EXPECT_THROW_MSG(
