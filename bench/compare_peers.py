@@ -2,11 +2,12 @@
 """End-to-end speed of fringe against a numpy implementation of the same steps, in one run.
 
 Steps timed (decoded images already in memory -> point map), 1280x1024, 12 images
-(4-step x {1, 8, 64} periods):
-  phase of each frequency (least squares), hierarchical unwrapping, triangulation.
-The numpy version gets the same per-calibration precomputation (camera rays, R·ray) and
-ignores the projector's lens distortion (less work than fringe, which solves it exactly);
-it runs on one core, as numpy's element-wise operations do. fringe uses every core.
+(4-step x {1, 8, 64} periods): phase of each frequency (least squares), noise from the fit
+residuals, hierarchical unwrapping, the unwrapping-confidence test, the fringe-order check,
+triangulation with the projector distortion solved (see numpy_reconstruct). The numpy
+version gets the same per-calibration precomputation (camera rays, R·ray) and skips two
+things fringe does (saturation re-fits, fringe-order growth); it runs on one core, as numpy's
+element-wise operations do. fringe uses every core.
 
 Usage: compare_peers.py BUILD_DIR [--repetitions N]
 Prints a Markdown table; the ratio is numpy median / fringe median, measured in this run.
@@ -25,34 +26,103 @@ import cv2
 import numpy as np
 
 
-def numpy_reconstruct(images, groups, calib, rays, rrays, min_modulation=3.0):
-    """groups: list of (periods, [image indices], [shifts]) coarse to fine."""
+def numpy_reconstruct(images, groups, calib, rays, rrays, min_modulation=3.0, confidence=2.0):
+    """The per-frame steps of `fringe reconstruct` for a hierarchical scan, vectorised numpy.
+
+    groups: list of (periods, [image indices], [shifts]) coarse to fine. Steps: least-squares
+    phase and modulation per frequency; sensor noise from the fit residuals (every 16th row
+    and column); hierarchical unwrapping; the unwrapping-confidence test (noise law); the
+    fringe-order check against the 8 neighbour extrapolations; triangulation with the
+    projector's lens distortion solved by Newton steps along each pixel's epipolar line.
+    (Not included: saturation re-fits and fringe-order growth, which fringe also runs.)
+    """
     absolute = None
     prev_periods = None
     valid = None
+    mods = []
+    residual_var, residual_n = 0.0, 0
     for periods, indices, shifts in groups:
-        s = np.zeros(images[0].shape, np.float32)
-        c = np.zeros(images[0].shape, np.float32)
-        for i, shift in zip(indices, shifts):
-            s += images[i] * np.float32(np.sin(shift))
-            c += images[i] * np.float32(np.cos(shift))
         n = len(indices)
-        wrapped = np.arctan2(-s, c)
-        modulation = (2.0 / n) * np.sqrt(s * s + c * c)
+        c = np.cos(np.array(shifts, np.float32))
+        d = -np.sin(np.array(shifts, np.float32))
+        design = np.stack([np.ones(n, np.float32), c, d], axis=1)
+        pinv = np.linalg.pinv(design).astype(np.float32)  # 3 x n
+        acc = [np.zeros(images[0].shape, np.float32) for _ in range(3)]
+        for k, i in enumerate(indices):
+            for r in range(3):
+                acc[r] += pinv[r, k] * images[i]
+        offset, a, b = acc
+        wrapped = np.arctan2(b, a)
+        modulation = np.sqrt(a * a + b * b)
+        mods.append((periods, n, modulation))
         ok = modulation > min_modulation
         valid = ok if valid is None else (valid & ok)
+        if n >= 4:  # residuals on a 16 x 16 grid
+            sl = (slice(None, None, 16), slice(None, None, 16))
+            fit_ok = ok[sl] & (modulation[sl] > 4 * min_modulation)
+            ssr = np.zeros(fit_ok.shape, np.float64)
+            for k, i in enumerate(indices):
+                model = offset[sl] + a[sl] * c[k] + b[sl] * d[k]
+                ssr += (images[i][sl] - model) ** 2
+            residual_var += ssr[fit_ok].sum() / (n - 3)
+            residual_n += int(fit_ok.sum())
         if absolute is None:
-            absolute = np.mod(wrapped, 2 * np.pi)
+            cut = np.pi * (1 + periods)
+            absolute = wrapped - 2 * np.pi * np.floor((wrapped - (cut - 2 * np.pi)) / (2 * np.pi))
         else:
             k = np.round((absolute * (periods / prev_periods) - wrapped) / (2 * np.pi))
             absolute = wrapped + 2 * np.pi * k
         prev_periods = periods
+    sigma = np.sqrt(residual_var / max(residual_n, 1))
+    # Confidence: s^2 = R^2 (2/Nc) s_I^2/Bc^2 + (2/Nf) s_I^2/Bf^2 must stay below the limit.
+    limit = (np.pi / (np.sqrt(2) * confidence)) ** 2 / sigma ** 2
+    worst = np.zeros(images[0].shape, np.float32)
+    for (pc, nc, bc), (pf, nf, bf) in zip(mods[:-1], mods[1:]):
+        step = (pf / pc) ** 2 * (2 / nc) / (bc * bc) + (2 / nf) / (bf * bf)
+        worst = np.maximum(worst, step)
+    valid &= worst <= limit
+    absolute[~valid] = np.nan
+    # Fringe-order check: some direction's linear extrapolation must agree within 1.5 rad.
+    padded = np.pad(absolute, 2, constant_values=np.nan)
+    h, w = absolute.shape
+    best = np.full(absolute.shape, np.inf, np.float32)
+    for dy in (-1, 0, 1):
+        for dx in (-1, 0, 1):
+            if dy == 0 and dx == 0:
+                continue
+            r1 = padded[2 + dy:2 + dy + h, 2 + dx:2 + dx + w]
+            r2 = padded[2 + 2 * dy:2 + 2 * dy + h, 2 + 2 * dx:2 + 2 * dx + w]
+            best = np.fmin(best, np.abs(absolute - (2 * r1 - r2)))
+    valid &= best < 1.5
+    # Triangulation: the projector column u of the point z*ray is fx*xd(t, o) + skew*yd + cx,
+    # with (t, o) the undistorted normalized projector point on the epipolar line and xd, yd
+    # its Brown distortion; solve u(t) = measured u by Newton from the undistorted guess.
     proj = calib["projector"]
-    fx, cx = proj["K"][0][0], proj["K"][0][2]
-    tx, tz = calib["T"][0], calib["T"][2]
+    K = np.array(proj["K"], np.float64)
+    dist = list(proj["dist"]) + [0.0] * 5
+    k1, k2, p1, p2, k3 = [np.float32(v) for v in dist[:5]]
+    fx, skew, cx = np.float32(K[0, 0]), np.float32(K[0, 1]), np.float32(K[0, 2])
+    T = np.array(calib["T"], np.float32)
     u = absolute * np.float32(proj["width"] / (2 * np.pi * prev_periods))
-    xn = (u - np.float32(cx)) / np.float32(fx)
-    z = (np.float32(tx) - xn * np.float32(tz)) / (xn * rrays[..., 2] - rrays[..., 0])
+    ac, ao, az = rrays[..., 0], rrays[..., 1], rrays[..., 2]
+    # Epipolar line o = alpha + beta t (points z*a + T projected).
+    lc = T[1] * az - T[2] * ao
+    lo = T[2] * ac - T[0] * az
+    l2 = T[0] * ao - T[1] * ac
+    alpha, beta = -l2 / lo, -lc / lo
+    t = (u - cx) / fx
+    for _ in range(2):
+        o = alpha + beta * t
+        r2 = t * t + o * o
+        g = 1 + r2 * (k1 + r2 * (k2 + r2 * k3))
+        gp = k1 + r2 * (2 * k2 + 3 * k3 * r2)
+        dr2 = 2 * (t + o * beta)
+        xd = t * g + 2 * p1 * t * o + p2 * (r2 + 2 * t * t)
+        yd = o * g + p1 * (r2 + 2 * o * o) + 2 * p2 * t * o
+        dxd = g + t * gp * dr2 + 2 * p1 * (o + t * beta) + p2 * (dr2 + 4 * t)
+        dyd = beta * g + o * gp * dr2 + p1 * (dr2 + 4 * o * beta) + 2 * p2 * (o + t * beta)
+        t = t - (fx * xd + skew * yd + cx - u) / (fx * dxd + skew * dyd)
+    z = (T[0] - t * T[2]) / (t * az - ac)
     xyz = rays * z[..., None]
     xyz[~valid] = np.nan
     return xyz

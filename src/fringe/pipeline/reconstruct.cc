@@ -135,6 +135,18 @@ double MeasureNoise(std::span<const cv::Mat> images,
   return EstimateNoiseFromPhaseRoughness(sample, static_cast<int>(finest.images.size()), 4);
 }
 
+// Φ = NaN wherever valid = 0, which the fringe-order checks rely on.
+void NanWhereInvalid(UnwrappedPhase* result) {
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  ParallelForRows(result->phase.rows, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      float* p = result->phase[y];
+      const uint8_t* v = result->valid[y];
+      for (int x = 0; x < result->phase.cols; ++x) p[x] = v[x] ? p[x] : nan;
+    }
+  });
+}
+
 void ThrowNoModulation(const SinusoidGroup& group, float min_modulation) {
   FRINGE_THROW(InvalidArgumentError)
       << "sinusoid " << ToString(group.axis) << " periods=" << group.periods
@@ -422,6 +434,7 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
           plan_, axis, out->groups, limit, axis_min_b, result, &candidates, &temporal);
       unwrap_ms += MsSince(u);
     }
+    if (single_pass == nullptr) NanWhereInvalid(result);  // the single pass guarantees it
     const auto r = Clock::now();
     const cv::Mat_<float>& wrapped =
         single_pass != nullptr ? out->wrapped : out->groups[axis.finest_group].phase;
@@ -524,13 +537,13 @@ void Reconstructor::CheckFringeOrders(const cv::Mat_<float>& wrapped,
                                       std::vector<float>* temporal,
                                       Reconstruction* out) const {
   long contradicted = 0;
-  const long unconfirmed = FindOrderOutliers(
-      &result->phase, result->valid, &out->unconfirmed, options_.outliers, &contradicted);
+  const long unconfirmed = ListOrderOutliers(
+      result->phase, result->valid, &out->unconfirmed, options_.outliers, &contradicted);
   out->repair = {};
   if (options_.repair_fringe_orders && contradicted > 0) {
     out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
     out->order_outliers =
-        FindOrderOutliers(&result->phase, result->valid, &out->unconfirmed, options_.outliers);
+        ListOrderOutliers(result->phase, result->valid, &out->unconfirmed, options_.outliers);
   } else {
     out->order_outliers = unconfirmed;
   }

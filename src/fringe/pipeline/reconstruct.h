@@ -99,7 +99,9 @@ struct Reconstruction {
   UnwrappedPhase absolute;            ///< of the primary axis.
   UnwrappedPhase absolute_secondary;  ///< of the second axis when decoded.
   GrayCodeDecode gray;                ///< when the Gray-code method ran.
-  cv::Mat_<uint8_t> unconfirmed;      ///< fringe orders no neighbour confirmed (before repair).
+  /// Flat indices y·W + x of the fringe orders no neighbour confirmed (after the optional
+  /// repair), ascending.
+  std::vector<int> unconfirmed;
   OrderConsistencySummary repair;
   double noise_sigma = 0.0;        ///< σ_I used for validity (measured or given), input units.
   long low_confidence_pixels = 0;  ///< invalidated by the unwrapping-confidence test.

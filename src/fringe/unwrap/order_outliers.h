@@ -13,7 +13,9 @@
 
 #include <opencv2/core.hpp>
 
+#include <span>
 #include <string>
+#include <vector>
 
 namespace fringe {
 
@@ -37,6 +39,20 @@ long FindOrderOutliers(cv::Mat_<float>* phase,
                        cv::Mat_<uint8_t>* unconfirmed,
                        const OrderOutlierOptions& options = {},
                        long* contradicted = nullptr);
+
+/// As FindOrderOutliers for a map that is already NaN wherever valid = 0 (as the temporal
+/// unwrappers return it; nothing is written to it), listing the unconfirmed pixels as flat
+/// indices y·W + x in ascending order instead of a mask. Returns how many.
+long ListOrderOutliers(const cv::Mat_<float>& phase,
+                       const cv::Mat_<uint8_t>& valid,
+                       std::vector<int>* unconfirmed,
+                       const OrderOutlierOptions& options = {},
+                       long* contradicted = nullptr);
+
+/// Sets phase = NaN and valid = 0 at the flat indices (continuous H×W maps).
+void InvalidatePixels(std::span<const int> indices,
+                      cv::Mat_<float>* phase,
+                      cv::Mat_<uint8_t>* valid);
 
 /// Sets phase = NaN and valid = 0 where `mask` is non-zero (all three H×W).
 void InvalidatePixels(const cv::Mat_<uint8_t>& mask,

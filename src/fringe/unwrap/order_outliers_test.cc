@@ -3,6 +3,7 @@
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 
+#include <algorithm>
 #include <cmath>
 #include <numbers>
 #include <random>
@@ -82,6 +83,38 @@ TEST(OrderOutliersTest, IslandsTooSmallToCheckAreDropped) {
   OrderOutlierOptions options;
   options.drop_unverifiable = false;
   EXPECT_EQ(RemoveOrderOutliers(&kept, &kept_valid, options), 0);
+}
+
+// The list interface decides exactly as the mask interface on a map that is NaN where
+// invalid (errors, an unverifiable island, holes).
+TEST(OrderOutliersTest, ListEqualsMask) {
+  auto rng = testing::TestRng();
+  cv::Mat_<float> phase = SmoothPhase(64, 80, 0.05, &rng);
+  cv::Mat_<uint8_t> valid(phase.size(), uint8_t{1});
+  for (int y = 10; y < 22; y += 3) phase(y, 0) += kTwoPi;  // isolated order errors, edge
+  for (int y = 30; y < 50; ++y)
+    for (int x = 30; x < 50; ++x) valid(y, x) = 0;  // a hole with a 1-pixel island inside
+  valid(40, 40) = 1;
+  for (int y = 0; y < 64; ++y)
+    for (int x = 0; x < 80; ++x)
+      if (!valid(y, x)) phase(y, x) = NAN;
+  cv::Mat_<uint8_t> mask;
+  long mask_contradicted = 0, list_contradicted = 0;
+  const long by_mask = FindOrderOutliers(&phase, valid, &mask, {}, &mask_contradicted);
+  std::vector<int> list;
+  const long by_list = ListOrderOutliers(phase, valid, &list, {}, &list_contradicted);
+  EXPECT_GE(by_mask, 5);  // the 4 edge errors and the island
+  EXPECT_EQ(by_list, by_mask);
+  EXPECT_EQ(list_contradicted, mask_contradicted);
+  ASSERT_EQ(static_cast<long>(list.size()), by_list);
+  for (int index : list) EXPECT_EQ(mask(index / 80, index % 80), 1);
+  EXPECT_TRUE(std::is_sorted(list.begin(), list.end()));
+  InvalidatePixels(list, &phase, &valid);
+  EXPECT_EQ(valid(40, 40), 0);
+  EXPECT_TRUE(std::isnan(phase(13, 0)));
+  EXPECT_THROW_MSG(InvalidatePixels(std::vector<int>{64 * 80}, &phase, &valid),
+                   InvalidArgumentError,
+                   "index 5120 outside the map");
 }
 
 TEST(OrderOutliersTest, BadInputs) {
