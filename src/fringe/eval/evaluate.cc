@@ -167,6 +167,8 @@ void SphereFigures(const TruthObject& object,
     }
     figures->fitted_radius_mm = fit.radius;
     figures->size_error_mm = 2.0 * (fit.radius - object.radius);
+    figures->size_error_sigma_mm = 2.0 * fit.radius_sigma_mm();
+    figures->center_covariance = fit.covariance.topLeftCorner<3, 3>();
     figures->form_error_mm = Range(residuals);
     figures->fitted_center = fit.center;
     figures->center_error_mm = (fit.center - object.center).norm();
@@ -362,6 +364,12 @@ EvaluationReport Evaluate(const cv::Mat& xyz,
         report.sphere_spacing_errors.emplace_back(
             truth.objects[i].name + "-" + truth.objects[j].name,
             std::isfinite(fitted) ? fitted - nominal : kNaN);
+        const Eigen::Vector3d u =
+            (report.objects[i].fitted_center - report.objects[j].fitted_center).normalized();
+        const double variance =
+            u.dot((report.objects[i].center_covariance + report.objects[j].center_covariance) * u);
+        report.sphere_spacing_sigmas_mm.push_back(
+            std::isfinite(fitted) && variance >= 0.0 ? std::sqrt(variance) : kNaN);
       }
     }
   }
@@ -439,6 +447,7 @@ nlohmann::json EvaluationReport::ToJson() const {
       oj["nominal_radius_mm"] = Number(o.nominal_radius_mm);
       oj["fitted_radius_mm"] = Number(o.fitted_radius_mm);
       oj["size_error_mm"] = Number(o.size_error_mm);
+      oj["size_error_sigma_mm"] = Number(o.size_error_sigma_mm);
       oj["form_error_mm"] = Number(o.form_error_mm);
       oj["fitted_center_mm"] = Vector(o.fitted_center);
       oj["center_error_mm"] = Number(o.center_error_mm);
@@ -457,8 +466,11 @@ nlohmann::json EvaluationReport::ToJson() const {
   }
   j["objects"] = std::move(objects_json);
   nlohmann::json spacing = nlohmann::json::array();
-  for (const auto& [pair, error_mm] : sphere_spacing_errors) {
-    spacing.push_back({{"pair", pair}, {"error_mm", Number(error_mm)}});
+  for (size_t i = 0; i < sphere_spacing_errors.size(); ++i) {
+    const auto& [pair, error_mm] = sphere_spacing_errors[i];
+    const double sigma = i < sphere_spacing_sigmas_mm.size() ? sphere_spacing_sigmas_mm[i] : kNaN;
+    spacing.push_back(
+        {{"pair", pair}, {"error_mm", Number(error_mm)}, {"sigma_mm", Number(sigma)}});
   }
   j["sphere_spacing_errors"] = std::move(spacing);
   return j;
@@ -480,15 +492,21 @@ std::string EvaluationReport::BriefReport() const {
   for (const ObjectFigures& o : objects) {
     s << o.name << " (" << o.kind << ", " << o.points << " points): rms_mm " << Text(o.rms_mm);
     if (o.kind == "sphere") {
-      s << ", P_S size_error_mm " << Text(o.size_error_mm) << ", P_F form_error_mm "
-        << Text(o.form_error_mm) << ", center_error_mm " << Text(o.center_error_mm);
+      s << ", P_S size_error_mm " << Text(o.size_error_mm) << " (sigma "
+        << Text(o.size_error_sigma_mm) << "), P_F form_error_mm " << Text(o.form_error_mm)
+        << ", center_error_mm " << Text(o.center_error_mm);
     } else if (o.kind == "plane") {
       s << ", F flatness_mm " << Text(o.flatness_mm);
     }
     s << "\n";
   }
-  for (const auto& [pair, error_mm] : sphere_spacing_errors) {
-    s << "sphere spacing " << pair << ": error_mm " << Text(error_mm) << "\n";
+  for (size_t i = 0; i < sphere_spacing_errors.size(); ++i) {
+    const auto& [pair, error_mm] = sphere_spacing_errors[i];
+    s << "sphere spacing " << pair << ": error_mm " << Text(error_mm);
+    if (i < sphere_spacing_sigmas_mm.size()) {
+      s << " (sigma " << Text(sphere_spacing_sigmas_mm[i]) << ")";
+    }
+    s << "\n";
   }
   return s.str();
 }

@@ -48,10 +48,15 @@ struct ObjectFigures {
   double nominal_radius_mm = kNaN;
   double fitted_radius_mm = kNaN;
   double size_error_mm = kNaN;  ///< P_S = fitted diameter - nominal diameter.
+  /// Standard uncertainty of P_S from the fit (2·σ_r, fit covariance): |P_S| within 3 of
+  /// these is zero within the noise.
+  double size_error_sigma_mm = kNaN;
   double form_error_mm = kNaN;  ///< P_F = range (max - min) of the kept radial residuals.
   Eigen::Vector3d fitted_center = Eigen::Vector3d::Constant(kNaN);  ///< mm, camera frame.
   double center_error_mm = kNaN;  ///< |fitted centre - nominal centre|.
-  bool fit_converged = false;     ///< the sphere fit converged (spheres only).
+  /// Covariance of the fitted centre, mm² (NaN when not fitted).
+  Eigen::Matrix3d center_covariance = Eigen::Matrix3d::Constant(kNaN);
+  bool fit_converged = false;  ///< the sphere fit converged (spheres only).
 
   // Plane (fit after dropping form_drop_fraction of the points with the largest |distance|).
   double flatness_mm = kNaN;  ///< F = range (max - min) of the kept signed plane distances.
@@ -93,6 +98,9 @@ struct EvaluationReport {
   /// For each pair (i < j) of spheres, "name_i-name_j" and the sphere-spacing error (mm):
   /// fitted centre distance - nominal centre distance (NaN when either fit failed).
   std::vector<std::pair<std::string, double>> sphere_spacing_errors;
+  /// Standard uncertainty of each spacing error from the two fits' centre covariances
+  /// (sqrt(uᵀ(Σ_i + Σ_j)u), u the unit vector between the centres), same order.
+  std::vector<double> sphere_spacing_sigmas_mm;
 
   /// Every figure under a key carrying its unit ("rms_mm", "completeness", ...); NaN -> null.
   /// Format tag "fringe-evaluation/1".

@@ -148,6 +148,32 @@ SphereFit FitSphere(std::span<const Eigen::Vector3d> points) {
     sum2 += e * e;
   }
   fit.rms_mm = std::sqrt(sum2 / static_cast<double>(points.size()));
+  // Covariance of (centre, radius) by the sandwich estimator (JᵀJ)⁻¹·(Σ e_i² j_i j_iᵀ)·(JᵀJ)⁻¹
+  // ·n/(n - 4), J rows j_i = [-(p - c)ᵀ/|p - c|, -1], in centred coordinates (mm) for
+  // conditioning. Unlike σ²·(JᵀJ)⁻¹ it holds when the noise differs from point to point, as
+  // it does on a scanned sphere (low modulation towards the limb, where points have the most
+  // leverage on the radius).
+  Eigen::Matrix4d jtj = Eigen::Matrix4d::Zero();
+  Eigen::Matrix4d meat = Eigen::Matrix4d::Zero();
+  const Eigen::Vector3d c_mm = fit.center - mean;
+  for (const Eigen::Vector3d& p : points) {
+    const Eigen::Vector3d d = p - mean - c_mm;
+    const double distance = d.norm();
+    Eigen::Vector4d j;
+    if (distance > 0.0) {
+      j << -d / distance, -1.0;
+    } else {
+      j << 0.0, 0.0, 0.0, -1.0;
+    }
+    const double e = distance - fit.radius;
+    jtj.noalias() += j * j.transpose();
+    meat.noalias() += (e * e) * (j * j.transpose());
+  }
+  if (points.size() > 4) {
+    const Eigen::Matrix4d inverse = jtj.inverse();
+    const double n = static_cast<double>(points.size());
+    if (inverse.allFinite()) fit.covariance = inverse * meat * inverse * (n / (n - 4.0));
+  }
   return fit;
 }
 

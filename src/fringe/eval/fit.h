@@ -4,6 +4,8 @@
 
 #include <Eigen/Core>
 
+#include <cmath>
+#include <limits>
 #include <span>
 
 namespace fringe {
@@ -15,6 +17,11 @@ struct SphereFit {
   double rms_mm = 0.0;     ///< RMS of the radial residuals |p - center| - radius.
   int points = 0;          ///< number of input points.
   bool converged = false;  ///< Gauss–Newton met its step tolerance within its iteration cap.
+  /// Covariance of (centre x, y, z, radius), mm², for independent residuals of any (also
+  /// point-to-point varying) variance: the sandwich estimator (JᵀJ)⁻¹(Σ e²jjᵀ)(JᵀJ)⁻¹·n/(n-4);
+  /// NaN with <= 4 points.
+  Eigen::Matrix4d covariance = Eigen::Matrix4d::Constant(std::numeric_limits<double>::quiet_NaN());
+  double radius_sigma_mm() const { return std::sqrt(covariance(3, 3)); }
 };
 
 /// Sphere through `points` (#P, mm): the algebraic fit |p|² = 2 c·p + (r² - |c|²) (linear least

@@ -123,6 +123,12 @@ void CheckNoisyFit(const std::vector<Eigen::Vector3d>& directions,
     EXPECT_NEAR(fit.center(k), kCenter(k), kStandardErrors * se(k)) << "centre axis " << k;
   }
   EXPECT_NEAR(fit.radius, kRadius, kStandardErrors * se(3));
+  // The fit's own covariance estimates these standard errors: σ from the residuals (relative
+  // spread 1/sqrt(2N) <= 1.6 %) and the Jacobian at the estimate instead of the truth.
+  for (int k = 0; k < 4; ++k) {
+    EXPECT_NEAR(std::sqrt(fit.covariance(k, k)), se(k), 0.05 * se(k)) << "parameter " << k;
+  }
+  EXPECT_DOUBLE_EQ(fit.radius_sigma_mm(), std::sqrt(fit.covariance(3, 3)));
   // RMS residual²·N/σ² is χ² with N-4 dof: mean σ²(N-4)/N, relative std of rms ≈ 1/sqrt(2N).
   const double n = static_cast<double>(directions.size());
   const double expected_rms = sigma_mm * std::sqrt((n - 4.0) / n);

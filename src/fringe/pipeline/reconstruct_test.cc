@@ -130,6 +130,36 @@ TEST(ReconstructTest, SinglePassEqualsStageByStage) {
   }
 }
 
+// DESIGN §4 / VDI/VDE 2634-2 on the virtual ball bar: the probing size error P_S of each
+// sphere and the sphere-spacing error are zero within 3 standard uncertainties of their
+// fits (no systematic error above the noise).
+TEST(ReconstructTest, BallBarSizeAndSpacingErrorsAreZeroWithinTheirUncertainty) {
+  const Scene scene = SmallScene("ball-bar", 640, 1.0);
+  PatternSetOptions set;
+  set.periods = {1, 8, 64};
+  set.steps = 4;
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+  const Reconstructor reconstructor(scene.calibration, patterns);
+  Reconstruction r;
+  reconstructor.Reconstruct(sim.images, &r);
+  const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth);
+  std::cout << e.BriefReport();
+  int spheres = 0;
+  for (const ObjectFigures& o : e.objects) {
+    if (o.kind != "sphere") continue;
+    ++spheres;
+    ASSERT_TRUE(std::isfinite(o.size_error_sigma_mm)) << o.name;
+    EXPECT_GT(o.size_error_sigma_mm, 0.0);
+    EXPECT_LE(std::abs(o.size_error_mm), 3.0 * o.size_error_sigma_mm) << o.name;
+  }
+  EXPECT_EQ(spheres, 2);
+  ASSERT_EQ(e.sphere_spacing_errors.size(), 1u);
+  ASSERT_EQ(e.sphere_spacing_sigmas_mm.size(), 1u);
+  EXPECT_GT(e.sphere_spacing_sigmas_mm[0], 0.0);
+  EXPECT_LE(std::abs(e.sphere_spacing_errors[0].second), 3.0 * e.sphere_spacing_sigmas_mm[0]);
+}
+
 TEST(ReconstructTest, SixteenBitScanIsNotReducedToEightBits) {
   Scene scene = SmallScene("plane", 320, 0.0);
   scene.sensor.bit_depth = 16;
