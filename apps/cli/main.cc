@@ -136,6 +136,13 @@ int main(int argc, char** argv) {
   reconstruct->add_option("--report", report_path, "also write a JSON report");
   reconstruct->add_option("--previews", previews_path, "also write PNG previews to this folder");
   reconstruct->add_option("--calibration", calib_path, "use this calibration, not the scan's");
+  std::string phase_method = "auto";
+  reconstruct
+      ->add_option("--phase-method",
+                   phase_method,
+                   "phase retrieval: auto, least-squares, 3-step, 4-step, hariharan-5, 7-step, "
+                   "carre, aia, ratio-3, 2+1 (see docs/phase.md)")
+      ->capture_default_str();
   reconstruct->add_option("--unwrap", unwrap_name, "temporal unwrapping: auto, hierarchical, gray")
       ->check(CLI::IsMember({"auto", "hierarchical", "gray"}))
       ->capture_default_str();
@@ -187,6 +194,20 @@ int main(int argc, char** argv) {
   evaluate->add_option("--gross-mm", evaluate_job.gross_outlier_mm, "gross outlier distance")
       ->capture_default_str();
 
+  // calibrate-gamma
+  fringe::CalibrateGammaJob gamma_job;
+  std::string gamma_scan, gamma_calib, gamma_out;
+  CLI::App* calibrate_gamma = app.add_subcommand(
+      "calibrate-gamma", "projector response from captures of a flat target, into a calibration");
+  calibrate_gamma->add_option("scan", gamma_scan, "scan.json of flat images or >= 8 fringes")
+      ->required()
+      ->check(CLI::ExistingFile);
+  calibrate_gamma->add_option(
+      "--calibration", gamma_calib, "calibration to extend (default: the scan's)");
+  calibrate_gamma->add_option("-o,--output", gamma_out, "calibration JSON to write")->required();
+  calibrate_gamma->add_option("--lut-size", gamma_job.lut_size, "response samples (0: power law)")
+      ->capture_default_str();
+
   // demo
   fringe::DemoJob demo_job;
   std::string demo_out = "demo-out";
@@ -199,7 +220,7 @@ int main(int argc, char** argv) {
   demo_flags.Add(demo);
 
   bool json = false;
-  for (CLI::App* sub : {patterns, simulate, reconstruct, evaluate, demo}) {
+  for (CLI::App* sub : {patterns, simulate, reconstruct, evaluate, calibrate_gamma, demo}) {
     sub->add_flag("--json", json, "print the full JSON summary");
   }
 
@@ -231,6 +252,7 @@ int main(int argc, char** argv) {
           ascii ? fringe::PlyFormat::kAscii : fringe::PlyFormat::kBinaryLittleEndian;
       reconstruct_job.normals = !no_normals;
       reconstruct_job.options.unwrap = fringe::ParseUnwrapMethod(unwrap_name);
+      reconstruct_job.options.phase_method = fringe::ParsePhaseMethod(phase_method);
       reconstruct_job.options.repair_fringe_orders = majority_repair;
       reconstruct_job.options.use_both_axes = both_axes;
       Print(fringe::RunReconstructJob(reconstruct_job, progress), json);
@@ -241,6 +263,11 @@ int main(int argc, char** argv) {
       evaluate_job.report = eval_report;
       evaluate_job.error_png = eval_png;
       Print(fringe::RunEvaluateJob(evaluate_job, progress), json);
+    } else if (*calibrate_gamma) {
+      gamma_job.scan = gamma_scan;
+      gamma_job.calibration = gamma_calib;
+      gamma_job.output = gamma_out;
+      Print(fringe::RunCalibrateGammaJob(gamma_job, progress), true);
     } else if (*demo) {
       demo_job.output = demo_out;
       demo_job.set = demo_flags.ToOptions();

@@ -8,6 +8,7 @@
 #include "fringe/io/pattern_json.h"
 #include "fringe/io/preview.h"
 #include "fringe/io/scan.h"
+#include "fringe/phase/gamma.h"
 #include "fringe/sim/scene.h"
 #include "fringe/sim/simulator.h"
 
@@ -143,6 +144,18 @@ nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& pr
       {"scan", (job.output / "scan.json").string()}};
 }
 
+// Per sinusoid group: its frequency and how its phase was retrieved (with estimated shifts).
+nlohmann::json PhaseJson(const ScanPlan& plan, const Reconstruction& r) {
+  nlohmann::json groups = nlohmann::json::array();
+  for (size_t g = 0; g < plan.sinusoids.size(); ++g) {
+    if (g >= r.phase_messages.size() || r.phase_messages[g].empty()) continue;
+    groups.push_back({{"axis", ToString(plan.sinusoids[g].axis)},
+                      {"periods", plan.sinusoids[g].periods},
+                      {"method", r.phase_messages[g]}});
+  }
+  return groups;
+}
+
 nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallback& progress) {
   const auto start = std::chrono::steady_clock::now();
   const Scan scan = LoadScan(job.scan, job.calibration, progress);
@@ -184,6 +197,7 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
         {"pixels_invalidated", r.repair.pixels_invalidated},
         {"iterations", r.repair.iterations}}},
       {"noise_sigma", r.noise_sigma},
+      {"phase", PhaseJson(reconstructor.plan(), r)},
       {"low_confidence_pixels", r.low_confidence_pixels},
       {"order_outliers", r.order_outliers},
       {"grown_pixels", r.grown_pixels},
@@ -269,6 +283,56 @@ nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress) 
                            {"evaluation", evaluated}};
   WriteJsonFile(report, job.output / "report.json");
   return report;
+}
+
+nlohmann::json RunCalibrateGammaJob(const CalibrateGammaJob& job,
+                                    const ProgressCallback& progress) {
+  const Scan scan = LoadScan(job.scan, job.calibration, progress);
+  // Flat images of a flat target at several levels, else the largest group of sinusoids.
+  std::vector<cv::Mat> flats, fringes;
+  std::vector<double> levels, shifts;
+  for (size_t i = 0; i < scan.images.size(); ++i) {
+    const PatternSpec& p = scan.manifest.images[i].pattern;
+    if (p.kind == PatternKind::kFlat) {
+      flats.push_back(scan.images[i]);
+      levels.push_back(p.level);
+    }
+  }
+  ResponseCalibrationOptions options;
+  options.lut_size = job.lut_size;
+  ResponseCalibration result;
+  std::string source;
+  if (flats.size() >= 3) {
+    result = CalibrateProjectorResponse(flats, levels, options);
+    source = std::to_string(flats.size()) + " flat images";
+  } else {
+    std::vector<PatternSpec> patterns;
+    for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
+    const ScanPlan plan = PlanScan(patterns);
+    const SinusoidGroup* best = nullptr;
+    for (const SinusoidGroup& g : plan.sinusoids) {
+      if (g.ShiftsKnown() && (best == nullptr || g.images.size() > best->images.size())) best = &g;
+    }
+    FRINGE_CHECK(best != nullptr && best->images.size() >= 8)
+        << job.scan.string()
+        << ": calibrate-gamma needs >= 3 flat images (levels including 0 and 1) or >= 8 "
+           "phase-shifted sinusoids with known shifts of a flat target";
+    for (int i : best->images) fringes.push_back(scan.images[i]);
+    result = CalibrateProjectorResponseFromFringes(fringes, best->shifts, options);
+    source = std::to_string(fringes.size()) + " phase-shifted fringes";
+  }
+  Calibration calibration = scan.calibration;
+  calibration.projector_response = result.response;
+  WriteCalibration(calibration, job.output);
+  return {{"format", "fringe-gamma/1"},
+          {"scan", job.scan.string()},
+          {"from", source},
+          {"gamma", result.gamma},
+          {"lut_size", result.response.lut.size()},
+          {"rms_residual", result.rms_residual},
+          {"gamma_rms_residual", result.gamma_rms_residual},
+          {"pixels", result.pixels},
+          {"calibration", job.output.string()}};
 }
 
 std::string SummarizeReport(const nlohmann::json& report) {

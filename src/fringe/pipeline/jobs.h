@@ -70,6 +70,18 @@ struct DemoJob {
 };
 nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress = {});
 
+/// `fringe calibrate-gamma`: the projector's response from captures of a flat target (flat
+/// images at >= 3 levels including 0 and 1, or >= 8 phase-shifted full-range sinusoids),
+/// written into a copy of the calibration ("projector": {"response": ...}).
+struct CalibrateGammaJob {
+  std::filesystem::path scan;         ///< scan.json of the captures.
+  std::filesystem::path calibration;  ///< empty: the manifest's.
+  std::filesystem::path output;       ///< calibration JSON to write.
+  int lut_size = 33;                  ///< response samples (0: a pure power law).
+};
+nlohmann::json RunCalibrateGammaJob(const CalibrateGammaJob& job,
+                                    const ProgressCallback& progress = {});
+
 /// A few lines summarising a job's JSON for the terminal.
 std::string SummarizeReport(const nlohmann::json& report);
 

@@ -6,6 +6,7 @@
 #include "fringe/phase/noise_estimate.h"
 #include "fringe/pipeline/decode_pass.h"
 
+#include <algorithm>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -106,6 +107,7 @@ std::vector<cv::Mat> SampledRows(std::span<const cv::Mat> images, const std::vec
 double MeasureNoise(std::span<const cv::Mat> images,
                     const ScanPlan& plan,
                     const std::vector<int>& groups,
+                    const std::vector<std::vector<double>>& shifts,
                     int finest_group,
                     const PhaseShiftOptions& phase_options,
                     double full_scale) {
@@ -114,14 +116,14 @@ double MeasureNoise(std::span<const cv::Mat> images,
   WrappedPhase sample;
   for (int g : groups) {
     const SinusoidGroup& group = plan.sinusoids[g];
-    if (group.images.size() < 4) continue;
+    if (group.images.size() < 4 || shifts[g].empty()) continue;
     const std::vector<cv::Mat> frames = SampledRows(images, group.images);
-    ComputeWrappedPhase(frames, group.shifts, phase_options, &sample);
+    ComputeWrappedPhase(frames, shifts[g], phase_options, &sample);
     const double saturation = phase_options.saturation_level < 0.0f
                                   ? full_scale
                                   : static_cast<double>(phase_options.saturation_level);
     const FitResiduals residuals = MeasureFitResiduals(
-        frames, group.shifts, sample, 4.0 * phase_options.min_modulation, saturation, 4);
+        frames, shifts[g], sample, 4.0 * phase_options.min_modulation, saturation, 4);
     CheckFrameOrder(group, residuals);
     if (residuals.pixels > 0) {
       variance_sum += residuals.sigma_intensity * residuals.sigma_intensity * residuals.pixels;
@@ -130,8 +132,9 @@ double MeasureNoise(std::span<const cv::Mat> images,
   }
   if (variance_pixels > 0) return std::sqrt(variance_sum / static_cast<double>(variance_pixels));
   const SinusoidGroup& finest = plan.sinusoids[finest_group];
+  if (shifts[finest_group].empty()) return std::numeric_limits<double>::quiet_NaN();
   const std::vector<cv::Mat> frames = SampledRows(images, finest.images);
-  ComputeWrappedPhase(frames, finest.shifts, phase_options, &sample);
+  ComputeWrappedPhase(frames, shifts[finest_group], phase_options, &sample);
   return EstimateNoiseFromPhaseRoughness(sample, static_cast<int>(finest.images.size()), 4);
 }
 
@@ -274,7 +277,13 @@ Reconstructor::Reconstructor(const Calibration& calibration,
   }
   // The single pass decodes a hierarchical primary axis when the other axis is not used.
   const AxisPlan& primary = plan_.PrimaryAxis();
-  if (options_.single_pass && primary.method == UnwrapMethod::kHierarchical &&
+  const bool known_shifts = std::all_of(primary.sinusoid_groups.begin(),
+                                        primary.sinusoid_groups.end(),
+                                        [&](int g) { return plan_.sinusoids[g].ShiftsKnown(); });
+  const bool least_squares = options_.phase_method == PhaseMethod::kAuto ||
+                             options_.phase_method == PhaseMethod::kLeastSquares;
+  if (options_.single_pass && least_squares && known_shifts &&
+      primary.method == UnwrapMethod::kHierarchical &&
       !(options_.use_both_axes && plan_.axes.size() > 1)) {
     const cv::Size size(calibration_.camera.width, calibration_.camera.height);
     for (int depth : {8, 16}) {
@@ -329,14 +338,65 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   const DecodePass* single_pass = out->bit_depth == 16 ? decode_16bit_.get() : decode_8bit_.get();
   const int decoded_axes = options_.use_both_axes ? static_cast<int>(plan_.axes.size()) : 1;
 
-  // Sensor noise (and the frame-order check) from a sample of rows.
   auto t = Clock::now();
   std::vector<int> decoded_groups;
   for (int a = 0; a < decoded_axes; ++a) {
     for (int g : plan_.axes[a].sinusoid_groups) decoded_groups.push_back(g);
   }
-  const double measured =
-      MeasureNoise(images, plan_, decoded_groups, primary.finest_group, phase_options, full_scale);
+  // Shifts per group: as planned, or as the phase method estimated them.
+  std::vector<std::vector<double>> shifts(plan_.sinusoids.size());
+  out->phase_messages.assign(plan_.sinusoids.size(), std::string());
+  if (single_pass == nullptr) {
+    // Stage by stage: the phase of every group the decoded axes use.
+    out->groups.resize(plan_.sinusoids.size());
+    PhaseMethodOptions method_options;
+    method_options.method = options_.phase_method;
+    method_options.phase = phase_options;
+    method_options.aia = options_.aia;
+    method_options.carre = options_.carre;
+    PhaseRetrieval retrieval;
+    // Unknown shifts are estimated on the finest group of each axis first (the estimators
+    // need several fringes in view) and reused for its coarser groups with as many frames:
+    // one phase shifter moves the same way for every pattern.
+    std::vector<int> order = decoded_groups;
+    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+      return plan_.sinusoids[a].periods > plan_.sinusoids[b].periods;
+    });
+    std::vector<std::pair<Axis, std::vector<double>>> estimated;  // per axis, by frame count
+    for (int g : order) {
+      const SinusoidGroup& group = plan_.sinusoids[g];
+      std::vector<double> group_shifts = group.shifts;
+      PhaseMethodOptions group_options = method_options;
+      if (!group.ShiftsKnown()) {
+        for (const auto& [axis, known] : estimated) {
+          if (axis == group.axis && known.size() == group_shifts.size()) {
+            group_shifts = known;
+            group_options.method = PhaseMethod::kLeastSquares;
+            break;
+          }
+        }
+      }
+      retrieval.phase = std::move(out->groups[g]);  // reuse the buffers
+      RetrievePhase(Gather(images, group.images), group_shifts, group_options, &retrieval);
+      if (!group.ShiftsKnown() && group_options.method != PhaseMethod::kLeastSquares) {
+        estimated.emplace_back(group.axis, retrieval.shifts);
+      }
+      out->groups[g] = std::move(retrieval.phase);
+      shifts[g] = retrieval.shifts;
+      out->phase_messages[g] = retrieval.message;
+      if (cv::countNonZero(out->groups[g].valid) == 0) {
+        ThrowNoModulation(group, phase_options.min_modulation);
+      }
+    }
+  } else {
+    for (int g : decoded_groups) {
+      shifts[g] = plan_.sinusoids[g].shifts;
+      out->phase_messages[g] = "least-squares (single pass)";
+    }
+  }
+  // Sensor noise (and the frame-order check) from a sample of rows.
+  const double measured = MeasureNoise(
+      images, plan_, decoded_groups, shifts, primary.finest_group, phase_options, full_scale);
   out->noise_sigma = options_.noise_sigma > 0.0 ? options_.noise_sigma : measured;
   const float limit = ConfidenceLimit(out->noise_sigma, options_.unwrap_confidence);
   // Growth candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
@@ -374,17 +434,6 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
     out->low_confidence_pixels = pass.low_confidence_pixels;
     candidates = std::move(pass.candidates);
     temporal = std::move(pass.temporal);
-  } else {
-    // Stage by stage: the phase of every group the decoded axes use.
-    out->groups.resize(plan_.sinusoids.size());
-    for (int g : decoded_groups) {
-      const SinusoidGroup& group = plan_.sinusoids[g];
-      ComputeWrappedPhase(
-          Gather(images, group.images), group.shifts, phase_options, &out->groups[g]);
-      if (cv::countNonZero(out->groups[g].valid) == 0) {
-        ThrowNoModulation(group, phase_options.min_modulation);
-      }
-    }
   }
   out->times.phase_ms = MsSince(t);
   bar.Advance();

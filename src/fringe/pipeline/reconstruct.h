@@ -9,6 +9,7 @@
 #include "fringe/core/progress.h"
 #include "fringe/geometry/camera.h"
 #include "fringe/geometry/triangulation.h"
+#include "fringe/phase/phase_method.h"
 #include "fringe/phase/phase_shift.h"
 #include "fringe/pipeline/scan_plan.h"
 #include "fringe/unwrap/gray_code.h"
@@ -36,6 +37,11 @@ struct ReconstructOptions {
   /// (2^bits - 1)/255 for other bit depths. Overrides phase.min_modulation.
   double min_modulation_8bit = 3.0;
   PhaseShiftOptions phase;  ///< min_modulation is set from min_modulation_8bit.
+  /// How each sinusoid group's phase is retrieved (phase_method.h); auto = least squares for
+  /// known shifts (a closed form where it is the same estimate), AIA or Carré for unknown ones.
+  PhaseMethod phase_method = PhaseMethod::kAuto;
+  AiaOptions aia;      ///< for PhaseMethod::kAia (and auto with unknown shifts).
+  CarreOptions carre;  ///< for PhaseMethod::kCarre.
   HierarchicalOptions hierarchical;
   /// min_contrast is a floor in 8-bit grey levels (scaled for 16-bit); the contrast used is
   /// at least 2.5 σ_I.
@@ -93,6 +99,9 @@ struct Reconstruction {
   cv::Mat_<float> unwrapped;   ///< H×W, absolute phase of the finest group, rad.
   cv::Mat_<float> modulation;  ///< H×W, B of the finest group, input units.
   cv::Mat_<float> texture;     ///< H×W, A + B of the finest group (white-lit brightness).
+  /// Per sinusoid group of the plan: the phase method that ran and its (estimated) shifts,
+  /// e.g. "aia: shifts 0, 89.6, 180.3, 270.1 deg, 7 iterations".
+  std::vector<std::string> phase_messages;
   /// Per sinusoid group of the plan, as full maps, when decoded stage by stage (Gray code,
   /// both axes); empty when the single pass decoded a hierarchical scan (decode_pass.h).
   std::vector<WrappedPhase> groups;

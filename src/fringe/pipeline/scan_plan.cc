@@ -4,6 +4,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <sstream>
 
 namespace fringe {
@@ -98,6 +99,10 @@ std::optional<AxisPlan> PlanAxis(const ScanPlan& plan,
 
 }  // namespace
 
+bool SinusoidGroup::ShiftsKnown() const {
+  return std::all_of(shifts.begin(), shifts.end(), [](double s) { return std::isfinite(s); });
+}
+
 ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method) {
   ScanPlan plan;
   for (size_t i = 0; i < patterns.size(); ++i) {
@@ -115,7 +120,8 @@ ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method) {
           it = plan.sinusoids.end() - 1;
         }
         it->images.push_back(index);
-        it->shifts.push_back(p.shift);
+        // "shift": null in the manifest: unknown, estimated by the phase method.
+        it->shifts.push_back(p.shift_known ? p.shift : std::numeric_limits<double>::quiet_NaN());
         break;
       }
       case PatternKind::kGray: {

@@ -23,7 +23,8 @@ struct SinusoidGroup {
   Axis axis = Axis::kX;
   double periods = 1.0;
   std::vector<int> images;     ///< indices into the scan's image list.
-  std::vector<double> shifts;  ///< radians, one per image.
+  std::vector<double> shifts;  ///< radians, one per image; NaN = unknown ("shift": null).
+  bool ShiftsKnown() const;
 };
 
 /// The images of one Gray code along one axis (MSB first), with optional inverted images.
