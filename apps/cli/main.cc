@@ -23,6 +23,7 @@ struct PatternFlags {
   std::string gray = "none";
   bool inverted = false;
   bool flats = false;
+  double marker = -1.0;
 
   void Add(CLI::App* app) {
     app->add_option("--periods", periods, "sinusoid frequencies, periods per projector width")
@@ -37,6 +38,10 @@ struct PatternFlags {
         ->capture_default_str();
     app->add_flag("--gray-inverted", inverted, "follow each Gray image by its inverse");
     app->add_flag("--flats", flats, "append a white and a black image");
+    app->add_option("--marker",
+                    marker,
+                    "append a marker line at this projector column (row for y), for spatial "
+                    "unwrapping of a single frequency");
   }
 
   fringe::PatternSetOptions ToOptions() const {
@@ -60,6 +65,7 @@ struct PatternFlags {
     }
     set.gray_inverted = inverted;
     set.flats = flats;
+    set.marker_px = marker;
     return set;
   }
 };
@@ -143,8 +149,19 @@ int main(int argc, char** argv) {
                    "phase retrieval: auto, least-squares, 3-step, 4-step, hariharan-5, 7-step, "
                    "carre, aia, ratio-3, 2+1 (see docs/phase.md)")
       ->capture_default_str();
-  reconstruct->add_option("--unwrap", unwrap_name, "temporal unwrapping: auto, hierarchical, gray")
-      ->check(CLI::IsMember({"auto", "hierarchical", "gray"}))
+  std::string spatial_method = "reliability";
+  reconstruct
+      ->add_option("--spatial-method",
+                   spatial_method,
+                   "spatial unwrapping: scanline, flood, quality, multilevel, reliability, "
+                   "goldstein, wls (see docs/unwrap.md)")
+      ->capture_default_str();
+  reconstruct
+      ->add_option("--unwrap",
+                   unwrap_name,
+                   "unwrapping: auto, hierarchical, gray (temporal) or spatial (one frequency + "
+                   "a marker image)")
+      ->check(CLI::IsMember({"auto", "hierarchical", "gray", "spatial"}))
       ->capture_default_str();
   reconstruct
       ->add_option("--min-modulation",
@@ -253,6 +270,7 @@ int main(int argc, char** argv) {
       reconstruct_job.normals = !no_normals;
       reconstruct_job.options.unwrap = fringe::ParseUnwrapMethod(unwrap_name);
       reconstruct_job.options.phase_method = fringe::ParsePhaseMethod(phase_method);
+      reconstruct_job.options.spatial.method = fringe::ParseSpatialMethod(spatial_method);
       reconstruct_job.options.repair_fringe_orders = majority_repair;
       reconstruct_job.options.use_both_axes = both_axes;
       Print(fringe::RunReconstructJob(reconstruct_job, progress), json);

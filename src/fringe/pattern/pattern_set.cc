@@ -19,6 +19,7 @@ bool PatternSetOptions::IsValid(std::string* why) const {
   }
   if (steps < 3) return fail("steps: at least 3 phase shifts per frequency are needed");
   if (gray_bits < -1 || gray_bits > 24) return fail("gray_bits: expected -1, 0 or 1..24");
+  if (!std::isfinite(marker_px)) return fail("marker_px: must be finite (< 0 = no marker)");
   return true;
 }
 
@@ -36,6 +37,7 @@ std::vector<PatternSpec> MakePatternSet(const PatternSetOptions& options) {
       const auto gray = MakeGrayCodeSet(axis, bits, options.gray_inverted);
       patterns.insert(patterns.end(), gray.begin(), gray.end());
     }
+    if (options.marker_px >= 0.0) patterns.push_back(PatternSpec::Marker(axis, options.marker_px));
   }
   if (options.flats) {
     patterns.push_back(PatternSpec::Flat(1.0));

@@ -18,6 +18,9 @@ struct PatternSetOptions {
   int gray_bits = 0;
   bool gray_inverted = false;  ///< each Gray image followed by its inverse.
   bool flats = false;          ///< append a white and a black image.
+  /// >= 0: after each axis's patterns, a marker line at this projector column (axis x) or row
+  /// (axis y), pixels, which makes a spatially unwrapped single frequency absolute. < 0: none.
+  double marker_px = -1.0;
 
   bool IsValid(std::string* why) const;
 };

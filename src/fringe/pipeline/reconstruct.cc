@@ -453,6 +453,8 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
               {out->groups[g].phase, out->groups[g].valid, plan_.sinusoids[g].periods});
         }
         UnwrapHierarchical(levels, options_.hierarchical, result);
+      } else if (axis.method == UnwrapMethod::kSpatial) {
+        UnwrapWithMarker(images, axis, out, result);
       } else {
         const GrayGroup& gray = plan_.grays[axis.gray_group];
         const WrappedPhase& finest = out->groups[axis.finest_group];
@@ -479,8 +481,15 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
                                                plan_.sinusoids[axis.finest_group].images.size())) *
                            out->noise_sigma,
                        3.0 * phase_options.min_modulation));
-      out->low_confidence_pixels = ApplyUnwrapConfidence(
-          plan_, axis, out->groups, limit, axis_min_b, result, &candidates, &temporal);
+      // Spatial unwrapping decides no per-pixel order from noisy phases: no confidence test.
+      if (axis.method != UnwrapMethod::kSpatial) {
+        out->low_confidence_pixels = ApplyUnwrapConfidence(
+            plan_, axis, out->groups, limit, axis_min_b, result, &candidates, &temporal);
+      } else {
+        out->low_confidence_pixels = 0;
+        candidates.clear();
+        temporal.clear();
+      }
       unwrap_ms += MsSince(u);
     }
     if (single_pass == nullptr) NanWhereInvalid(result);  // the single pass guarantees it
@@ -574,6 +583,37 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   out->points = points.load();
   out->times.total_ms = MsSince(start);
   bar.Advance();
+}
+
+// One frequency unwrapped spatially, each connected region made absolute by the marker line
+// (unwrap/marker.h): the line at projector coordinate c has absolute phase 2π·periods·c/W.
+void Reconstructor::UnwrapWithMarker(std::span<const cv::Mat> images,
+                                     const AxisPlan& axis,
+                                     Reconstruction* out,
+                                     UnwrappedPhase* result) const {
+  const WrappedPhase& finest = out->groups[axis.finest_group];
+  const double periods = plan_.sinusoids[axis.finest_group].periods;
+  const MarkerImage& marker = plan_.markers[axis.marker];
+  out->spatial = UnwrapSpatial(finest.phase, finest.valid, cv::Mat(), options_.spatial);
+  const MarkerSearch search =
+      axis.axis == Axis::kX ? MarkerSearch::kAlongRows : MarkerSearch::kAlongColumns;
+  const std::vector<MarkerSighting> sightings = LocateMarker(images[marker.image],
+                                                             finest.offset,
+                                                             finest.modulation,
+                                                             finest.valid,
+                                                             search,
+                                                             options_.marker);
+  const double marker_phase =
+      2.0 * std::numbers::pi * periods * marker.position / Extent(calibration_, axis.axis);
+  AbsolutePhaseResult absolute =
+      AbsoluteFromMarker(out->spatial, sightings, search, marker_phase, options_.marker);
+  out->marker_sightings = static_cast<long>(sightings.size());
+  out->spatial_regions = out->spatial.regions;
+  out->decided_regions = absolute.decided_regions;
+  result->phase = absolute.phase;
+  result->valid = absolute.valid;
+  result->periods = periods;
+  result->order_margin.release();
 }
 
 // Spatial consistency of one axis. Pixels that no neighbour direction confirms are dropped

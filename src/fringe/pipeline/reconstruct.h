@@ -13,9 +13,11 @@
 #include "fringe/phase/phase_shift.h"
 #include "fringe/pipeline/scan_plan.h"
 #include "fringe/unwrap/gray_code.h"
+#include "fringe/unwrap/marker.h"
 #include "fringe/unwrap/order_consistency.h"
 #include "fringe/unwrap/order_growth.h"
 #include "fringe/unwrap/order_outliers.h"
+#include "fringe/unwrap/spatial.h"
 #include "fringe/unwrap/temporal.h"
 
 #include <opencv2/core.hpp>
@@ -77,6 +79,9 @@ struct ReconstructOptions {
   /// With both axes decoded, triangulate from column and row by least squares (slower)
   /// instead of from the column alone.
   bool use_both_axes = false;
+  /// Spatial unwrapping (UnwrapMethod::kSpatial): method and options (unwrap/spatial.h).
+  SpatialUnwrapOptions spatial;
+  MarkerOptions marker;  ///< locating the marker line and deciding each region's order.
   /// Decode a hierarchical scan in one pass over the rows (decode_pass.h: every stage while a
   /// row is in cache; the same result). false: stage by stage, keeping every group's full
   /// maps in Reconstruction::groups (for inspection; slower).
@@ -108,6 +113,10 @@ struct Reconstruction {
   UnwrappedPhase absolute;            ///< of the primary axis.
   UnwrappedPhase absolute_secondary;  ///< of the second axis when decoded.
   GrayCodeDecode gray;                ///< when the Gray-code method ran.
+  SpatialUnwrapResult spatial;        ///< when spatial unwrapping ran (relative phase).
+  long marker_sightings = 0;          ///< marker line points found (spatial).
+  int spatial_regions = 0;            ///< connected regions unwrapped (spatial).
+  int decided_regions = 0;            ///< of them, made absolute by the marker.
   /// Flat indices y·W + x of the fringe orders no neighbour confirmed (after the optional
   /// repair), ascending.
   std::vector<int> unconfirmed;
@@ -150,6 +159,10 @@ class Reconstructor {
 
  private:
   PhaseShiftOptions PhaseOptionsFor(int bit_depth) const;
+  void UnwrapWithMarker(std::span<const cv::Mat> images,
+                        const AxisPlan& axis,
+                        Reconstruction* out,
+                        UnwrappedPhase* result) const;
   void CheckFringeOrders(const cv::Mat_<float>& wrapped,
                          UnwrappedPhase* result,
                          std::vector<int>* candidates,

@@ -17,6 +17,8 @@ const char* ToString(UnwrapMethod method) {
       return "hierarchical";
     case UnwrapMethod::kGrayCode:
       return "gray";
+    case UnwrapMethod::kSpatial:
+      return "spatial";
   }
   return "?";
 }
@@ -25,8 +27,9 @@ UnwrapMethod ParseUnwrapMethod(const std::string& name) {
   if (name == "auto") return UnwrapMethod::kAuto;
   if (name == "hierarchical") return UnwrapMethod::kHierarchical;
   if (name == "gray") return UnwrapMethod::kGrayCode;
+  if (name == "spatial") return UnwrapMethod::kSpatial;
   FRINGE_THROW(InvalidArgumentError)
-      << "unwrap method \"" << name << "\": expected auto, hierarchical or gray";
+      << "unwrap method \"" << name << "\": expected auto, hierarchical, gray or spatial";
 }
 
 namespace {
@@ -73,8 +76,29 @@ std::optional<AxisPlan> PlanAxis(const ScanPlan& plan,
        << static_cast<int>(std::ceil(std::log2(std::max(finest, 1.0))))
        << " bits for temporal unwrapping";
 
+  int marker = -1;
+  for (size_t m = 0; m < plan.markers.size(); ++m) {
+    if (plan.markers[m].axis == axis && marker < 0) marker = static_cast<int>(m);
+  }
   if (method == UnwrapMethod::kAuto) {
-    method = hierarchical_ok ? UnwrapMethod::kHierarchical : UnwrapMethod::kGrayCode;
+    method = hierarchical_ok ? UnwrapMethod::kHierarchical
+             : gray >= 0     ? UnwrapMethod::kGrayCode
+             : marker >= 0   ? UnwrapMethod::kSpatial
+                             : UnwrapMethod::kGrayCode;
+  }
+  if (method == UnwrapMethod::kSpatial) {
+    // One frequency unwrapped spatially, made absolute by the marker line of the axis.
+    if (marker < 0) {
+      *why = "axis " + std::string(ToString(axis)) +
+             ": spatial unwrapping needs a marker image on this axis ({\"kind\": \"marker\", "
+             "\"axis\": \"" +
+             ToString(axis) + "\", \"u\": column}) to make the phase absolute";
+      return std::nullopt;
+    }
+    result.method = UnwrapMethod::kSpatial;
+    result.marker = marker;
+    result.sinusoid_groups = {result.finest_group};
+    return result;
   }
   if (method == UnwrapMethod::kHierarchical) {
     if (!hierarchical_ok) {
@@ -154,6 +178,9 @@ ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method) {
         if (p.level >= 1.0 && plan.white_image < 0) plan.white_image = index;
         if (p.level <= 0.0 && plan.black_image < 0) plan.black_image = index;
         break;
+      case PatternKind::kMarker:
+        plan.markers.push_back({p.axis, index, p.position});
+        break;
     }
   }
   for (const SinusoidGroup& g : plan.sinusoids) {
@@ -195,6 +222,10 @@ std::string ScanPlan::Describe() const {
       s << (i ? ", " : "") << g.images.size() << "-step x " << g.periods;
     }
     s << " periods";
+    if (axis.method == UnwrapMethod::kSpatial) {
+      s << " + marker at " << (axis.axis == Axis::kX ? "u = " : "v = ")
+        << markers[axis.marker].position;
+    }
     if (axis.method == UnwrapMethod::kGrayCode) {
       const GrayGroup& g = grays[axis.gray_group];
       s << " + " << g.bits << "-bit Gray code"

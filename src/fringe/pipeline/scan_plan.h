@@ -13,9 +13,11 @@ namespace fringe {
 
 /// Temporal unwrapping method. kAuto picks hierarchical when the axis has a sinusoid of at
 /// most one period, else Gray code + phase when the axis has a Gray code.
-enum class UnwrapMethod { kAuto, kHierarchical, kGrayCode };
+/// kSpatial: one frequency unwrapped spatially (unwrap/spatial.h), made absolute by a marker
+/// line image of the same axis; auto picks it when neither temporal method is possible.
+enum class UnwrapMethod { kAuto, kHierarchical, kGrayCode, kSpatial };
 const char* ToString(UnwrapMethod method);
-/// Parses "auto", "hierarchical", "gray"; throws InvalidArgumentError otherwise.
+/// Parses "auto", "hierarchical", "gray", "spatial"; throws InvalidArgumentError otherwise.
 UnwrapMethod ParseUnwrapMethod(const std::string& name);
 
 /// Phase-shifted images of one sinusoid frequency along one axis.
@@ -42,10 +44,19 @@ struct AxisPlan {
   std::vector<int> sinusoid_groups;  ///< hierarchical: all groups of the axis; gray: the finest.
   int finest_group = -1;             ///< index into ScanPlan::sinusoids.
   int gray_group = -1;               ///< index into ScanPlan::grays (gray method).
+  int marker = -1;                   ///< index into ScanPlan::markers (spatial method).
+};
+
+/// A marker line image: a bright line at a known projector column (axis x) or row (y).
+struct MarkerImage {
+  Axis axis = Axis::kX;
+  int image = -1;
+  double position = 0.0;  ///< projector pixels.
 };
 
 struct ScanPlan {
   std::vector<SinusoidGroup> sinusoids;
+  std::vector<MarkerImage> markers;
   std::vector<GrayGroup> grays;
   int white_image = -1;        ///< a flat image of level 1, or -1.
   int black_image = -1;        ///< a flat image of level 0, or -1.
