@@ -126,6 +126,11 @@ int main(int argc, char** argv) {
   simulate->add_option("--camera-width",
                        simulate_job.camera_width,
                        "rescale the scene's camera to this width (same field of view)");
+  simulate
+      ->add_option("--poses",
+                   simulate_job.poses,
+                   "scene calibration-board: board poses (captures for `fringe calibrate`)")
+      ->capture_default_str();
   simulate->add_option("-o,--output", simulate_out, "output folder")->required();
 
   // reconstruct
@@ -211,6 +216,23 @@ int main(int argc, char** argv) {
   evaluate->add_option("--gross-mm", evaluate_job.gross_outlier_mm, "gross outlier distance")
       ->capture_default_str();
 
+  // calibrate
+  fringe::CalibrateJob calibrate_job;
+  std::string calibrate_dir, calibrate_out, calibrate_report;
+  CLI::App* calibrate = app.add_subcommand(
+      "calibrate", "camera + projector calibration from board captures, with a report");
+  calibrate
+      ->add_option("captures", calibrate_dir, "folder with captures.json (docs/calibration.md)")
+      ->required()
+      ->check(CLI::ExistingDirectory);
+  calibrate->add_option("-o,--output", calibrate_out, "fringe-calibration/1 to write")->required();
+  calibrate->add_option("--report", calibrate_report, "report JSON (default: beside the output)");
+  calibrate
+      ->add_option("--refinement",
+                   calibrate_job.refinement,
+                   "corner refinement: subpix, point-symmetry or hilbert")
+      ->capture_default_str();
+
   // calibrate-gamma
   fringe::CalibrateGammaJob gamma_job;
   std::string gamma_scan, gamma_calib, gamma_out;
@@ -237,7 +259,8 @@ int main(int argc, char** argv) {
   demo_flags.Add(demo);
 
   bool json = false;
-  for (CLI::App* sub : {patterns, simulate, reconstruct, evaluate, calibrate_gamma, demo}) {
+  for (CLI::App* sub :
+       {patterns, simulate, reconstruct, evaluate, calibrate, calibrate_gamma, demo}) {
     sub->add_flag("--json", json, "print the full JSON summary");
   }
 
@@ -281,6 +304,20 @@ int main(int argc, char** argv) {
       evaluate_job.report = eval_report;
       evaluate_job.error_png = eval_png;
       Print(fringe::RunEvaluateJob(evaluate_job, progress), json);
+    } else if (*calibrate) {
+      calibrate_job.captures = calibrate_dir;
+      calibrate_job.output = calibrate_out;
+      calibrate_job.report = calibrate_report;
+      const nlohmann::json summary = fringe::RunCalibrateJob(calibrate_job, progress);
+      if (json) {
+        std::cout << summary.dump(2) << "\n";
+      } else {
+        std::cout << summary["summary"].get<std::string>();
+        std::cout << "verdict " << summary["verdict"].get<std::string>() << "\n";
+        for (const auto& reason : summary["reasons"])
+          std::cout << "  " << reason.get<std::string>() << "\n";
+      }
+      if (summary["verdict"] == "bad") return 1;
     } else if (*calibrate_gamma) {
       gamma_job.scan = gamma_scan;
       gamma_job.calibration = gamma_calib;

@@ -1,5 +1,7 @@
 #include "fringe/pipeline/jobs.h"
 
+#include "fringe/calib/board_capture.h"
+#include "fringe/calib/calibrate.h"
 #include "fringe/core/error.h"
 #include "fringe/eval/evaluate.h"
 #include "fringe/geometry/triangulation.h"
@@ -112,8 +114,32 @@ nlohmann::json RunPatternsJob(const PatternsJob& job) {
           {"output", job.output.string()}};
 }
 
+// `fringe simulate --scene calibration-board`: board captures of the built-in rig for
+// `fringe calibrate`, with the true calibration beside them.
+nlohmann::json SimulateBoardJob(const SimulateJob& job, const ProgressCallback& progress) {
+  Calibration rig = MakeBuiltInScene("sphere").calibration;
+  if (job.camera_width > 0)
+    rig = WithCameraWidth(MakeBuiltInScene("sphere"), job.camera_width).calibration;
+  BoardCaptureOptions options;
+  options.poses = job.poses;
+  if (job.noise_sigma_dn >= 0.0) options.noise_sigma_dn = job.noise_sigma_dn;
+  if (job.bit_depth != 0) options.bit_depth = job.bit_depth;
+  if (job.seed >= 0) options.seed = static_cast<uint64_t>(job.seed);
+  SimulateBoardCaptures(rig, options, job.output, progress);
+  return {{"scene", job.scene},
+          {"poses", options.poses},
+          {"board",
+           {{"inner_corners", {options.board.cols, options.board.rows}},
+            {"pitch_mm", options.board.pitch_mm}}},
+          {"camera", {{"width", rig.camera.width}, {"height", rig.camera.height}}},
+          {"noise_sigma_dn", options.noise_sigma_dn},
+          {"captures", (job.output / "captures.json").string()},
+          {"true_calibration", (job.output / "calibration_true.json").string()}};
+}
+
 nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress) {
   CheckAxisAndOutput(job.output, "simulate");
+  if (job.scene == "calibration-board") return SimulateBoardJob(job, progress);
   Scene scene = LoadScene(job.scene);
   if (job.noise_sigma_dn >= 0.0) scene.sensor.noise_sigma_dn = job.noise_sigma_dn;
   if (job.bit_depth != 0 && job.bit_depth != scene.sensor.bit_depth) {
@@ -337,6 +363,24 @@ nlohmann::json RunCalibrateGammaJob(const CalibrateGammaJob& job,
           {"gamma_rms_residual", result.gamma_rms_residual},
           {"pixels", result.pixels},
           {"calibration", job.output.string()}};
+}
+
+nlohmann::json RunCalibrateJob(const CalibrateJob& job, const ProgressCallback& progress) {
+  CalibrationOptions options;
+  options.detection.refinement = ParseCornerRefinement(job.refinement);
+  const SystemCalibration result = CalibrateFolder(job.captures, options, progress);
+  const std::filesystem::path report_path =
+      job.report.empty() ? job.output.parent_path() / "calibration_report.json" : job.report;
+  WriteCalibrationReport(result, report_path);
+  if (result.usable) WriteCalibration(result.calibration, job.output);
+  nlohmann::json summary = {{"format", "fringe-calibrate/1"},
+                            {"captures", job.captures.string()},
+                            {"verdict", result.report.verdict},
+                            {"reasons", result.report.reasons},
+                            {"report", report_path.string()},
+                            {"summary", result.report.BriefReport()}};
+  if (result.usable) summary["calibration"] = job.output.string();
+  return summary;
 }
 
 std::string SummarizeReport(const nlohmann::json& report) {

@@ -32,6 +32,7 @@ struct SimulateJob {
   int bit_depth = 0;             ///< 0: the scene's own; else 8 or 16.
   long seed = -1;                ///< < 0: the scene's own.
   int camera_width = 0;          ///< > 0: rescale the scene's camera to this width.
+  int poses = 12;                ///< scene "calibration-board": board poses to capture.
   std::filesystem::path output;
 };
 nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress = {});
@@ -81,6 +82,18 @@ struct CalibrateGammaJob {
 };
 nlohmann::json RunCalibrateGammaJob(const CalibrateGammaJob& job,
                                     const ProgressCallback& progress = {});
+
+/// `fringe calibrate`: camera, projector and their pose from a folder of board captures
+/// (docs/calibration.md), with a report (JSON + residual PNGs) and a verdict.
+struct CalibrateJob {
+  std::filesystem::path captures;  ///< folder with captures.json.
+  std::filesystem::path output;    ///< fringe-calibration/1 to write (only when usable).
+  std::filesystem::path report;    ///< empty: calibration_report.json beside the output.
+  std::string refinement =
+      "point-symmetry";  ///< corner refinement: subpix, point-symmetry, hilbert.
+};
+/// The summary; its "verdict" is "good", "warning" or "bad" (with "reasons").
+nlohmann::json RunCalibrateJob(const CalibrateJob& job, const ProgressCallback& progress = {});
 
 /// A few lines summarising a job's JSON for the terminal.
 std::string SummarizeReport(const nlohmann::json& report);
