@@ -265,13 +265,17 @@ Reconstructor::Reconstructor(const Calibration& calibration,
   const ProjectorCoordinate coordinate = plan_.PrimaryAxis().axis == Axis::kX
                                              ? ProjectorCoordinate::kColumn
                                              : ProjectorCoordinate::kRow;
-  if (options_.economical_triangulation && options_.triangulation.polynomial_degree > 3) {
+  if (calibration_.projector_lens == ProjectorLens::kTelecentric) {
+    // A collimated projector: each coordinate is a plane in space (geometry/telecentric.h).
+    telecentric_ =
+        std::make_unique<TelecentricTriangulator>(calibration_, coordinate, options_.triangulation);
+  } else if (options_.economical_triangulation && options_.triangulation.polynomial_degree > 3) {
     TriangulatorOptions small = options_.triangulation;
     small.polynomial_degree = 3;
     triangulator_ = std::make_unique<Triangulator>(calibration_, coordinate, small);
     if (triangulator_->summary().newton_pixels > 0) triangulator_.reset();
   }
-  if (!triangulator_) {
+  if (!triangulator_ && !telecentric_) {
     triangulator_ =
         std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
   }
@@ -309,6 +313,13 @@ PhaseShiftOptions Reconstructor::PhaseOptionsFor(int bit_depth) const {
       static_cast<float>(options_.min_modulation_8bit * full_scale / 255.0);
   phase_options.output_samples = false;  // not used downstream: saves a map write per group
   return phase_options;
+}
+
+const Triangulator& Reconstructor::triangulator() const {
+  FRINGE_CHECK(triangulator_ != nullptr)
+      << "the calibration has a telecentric projector: no pinhole triangulator (range "
+         "derivatives and noise predictions are not available for it)";
+  return *triangulator_;
 }
 
 int Reconstructor::primary_extent() const { return Extent(calibration_, plan_.PrimaryAxis().axis); }
@@ -508,7 +519,13 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   const float scale = static_cast<float>(Extent(calibration_, primary.axis) /
                                          (2.0 * std::numbers::pi * out->absolute.periods));
   std::atomic<long> points{0};
-  if (options_.use_both_axes && plan_.axes.size() > 1) {
+  if (telecentric_) {
+    cv::Mat_<float> coord;
+    PhaseToProjector(
+        out->absolute.phase, Extent(calibration_, primary.axis), out->absolute.periods, &coord);
+    telecentric_->Triangulate(coord, out->absolute.valid, &out->xyz, &out->valid);
+    points = cv::countNonZero(out->valid);
+  } else if (options_.use_both_axes && plan_.axes.size() > 1) {
     cv::Mat_<float> coord, secondary;
     PhaseToProjector(
         out->absolute.phase, Extent(calibration_, primary.axis), out->absolute.periods, &coord);

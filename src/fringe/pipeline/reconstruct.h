@@ -8,6 +8,7 @@
 
 #include "fringe/core/progress.h"
 #include "fringe/geometry/camera.h"
+#include "fringe/geometry/telecentric.h"
 #include "fringe/geometry/triangulation.h"
 #include "fringe/phase/phase_method.h"
 #include "fringe/phase/phase_shift.h"
@@ -153,7 +154,9 @@ class Reconstructor {
 
   const ScanPlan& plan() const { return plan_; }
   const Calibration& calibration() const { return calibration_; }
-  const Triangulator& triangulator() const { return *triangulator_; }
+  /// The pinhole-projector triangulator. Throws InvalidArgumentError for a telecentric
+  /// projector (which has its own, see telecentric.h).
+  const Triangulator& triangulator() const;
   /// Projector extent (width for x, height for y) along the primary axis, pixels.
   int primary_extent() const;
 
@@ -174,6 +177,7 @@ class Reconstructor {
   ReconstructOptions options_;
   ScanPlan plan_;
   std::unique_ptr<Triangulator> triangulator_;
+  std::unique_ptr<TelecentricTriangulator> telecentric_;  ///< projector_lens kTelecentric.
   /// Single-pass decoders for 8- and 16-bit images (hierarchical primary axis only).
   std::unique_ptr<DecodePass> decode_8bit_, decode_16bit_;
 };
