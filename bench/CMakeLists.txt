@@ -4,3 +4,6 @@ foreach(module phase unwrap geometry sim pipeline)
     fringe_add_benchmark(${module}_benchmark ${module}_benchmark.cc fringe::${module} fringe::io)
   endif()
 endforeach()
+# Our side of bench/unwrap_peers.py (spatial unwrapping against scikit-image and OpenCV).
+add_executable(unwrap_tool unwrap_tool.cc)
+target_link_libraries(unwrap_tool PRIVATE fringe::unwrap fringe::phase fringe::sim)

@@ -1,8 +1,11 @@
-// Wrapped-phase kernels on 1280×1024 8-bit fringes: fringe's least-squares N-step
-// (multi-threaded and on one thread), against a plain per-pixel std::atan2 loop doing the
-// same math on one thread. items/s = pixels/s. The accuracy counter is the largest phase
-// difference to the std::atan2 baseline over the valid pixels.
+// Wrapped-phase kernels on 8-bit fringes: fringe's least-squares N-step (multi-threaded and
+// on one thread) against a plain per-pixel std::atan2 loop doing the same math on one thread,
+// and every method of RetrievePhase (BM_PhaseMethod) at 1280×1024 and 4096×3000. items/s =
+// pixels/s. Accuracy counters: the largest phase difference to the std::atan2 baseline
+// (BM_ComputeWrappedPhase) and the RMS error against the true phase (BM_PhaseMethod).
+// bench/phase_peers.py runs BM_PhaseMethod beside OpenCV structured_light and numpy.
 #include "fringe/phase/fast_atan2.h"
+#include "fringe/phase/phase_method.h"
 #include "fringe/phase/phase_shift.h"
 
 #include <benchmark/benchmark.h>
@@ -10,9 +13,12 @@
 
 #include <algorithm>
 #include <cmath>
+#include <map>
 #include <memory>
 #include <numbers>
 #include <random>
+#include <string>
+#include <tuple>
 #include <vector>
 
 namespace fringe {
@@ -249,6 +255,135 @@ BENCHMARK(BM_Atan2Only)
     ->Arg(0)
     ->Arg(1)
     ->Unit(benchmark::kMillisecond)
+    ->ComputeStatistics("min", Min);
+
+// ---- Every method of RetrievePhase --------------------------------------------------------
+
+struct MethodCase {
+  PhaseMethod method;
+  int frames;
+  const char* shifts;  // "equal", "quarter" (k·90°), "flat" (2+1), "none" (FTP), "orthogonal"
+};
+
+// Per method the frames it takes; ratio-3 appears twice (LUT and none).
+const MethodCase kMethodCases[] = {{PhaseMethod::kLeastSquares, 3, "equal"},
+                                   {PhaseMethod::kThreeStep, 3, "equal"},
+                                   {PhaseMethod::kRatio3, 3, "equal"},
+                                   {PhaseMethod::kRatio3, 3, "equal-nolut"},
+                                   {PhaseMethod::kLeastSquares, 4, "equal"},
+                                   {PhaseMethod::kFourStep, 4, "equal"},
+                                   {PhaseMethod::kHariharan5, 5, "quarter"},
+                                   {PhaseMethod::kSevenStep, 7, "quarter"},
+                                   {PhaseMethod::kCarre, 4, "unknown"},
+                                   {PhaseMethod::kAia, 4, "unknown"},
+                                   {PhaseMethod::kTwoPlusOne, 3, "flat"},
+                                   {PhaseMethod::kFtp, 1, "none"},
+                                   {PhaseMethod::kFtpOrthogonal, 2, "orthogonal"}};
+
+constexpr int kSizes[2][2] = {{1280, 1024}, {4096, 3000}};
+
+// The test image: A = 120, B = 100, 64 fringes across 1280 px (scaled with the width), tilted,
+// σ = 1.5 DN, 8-bit. `axis_y` gives the orthogonal (row-coded) frame.
+cv::Mat MakeFrameUncached(
+    int width, int height, double shift, bool axis_y, bool flat, uint64_t seed) {
+  cv::Mat noise(height, width, CV_32F);
+  cv::theRNG().state = seed;
+  cv::randn(noise, 0.0, 1.5);
+  cv::Mat frame(height, width, CV_8UC1);
+  const double periods = 64.0 * width / 1280.0;
+  for (int y = 0; y < height; ++y) {
+    uint8_t* row = frame.ptr<uint8_t>(y);
+    const float* n = noise.ptr<float>(y);
+    for (int x = 0; x < width; ++x) {
+      const double phase = axis_y ? 2 * std::numbers::pi * periods * (y + 0.1 * x) / width
+                                  : 2 * std::numbers::pi * periods * (x + 0.1 * y) / width;
+      const double v = flat ? 120.0 : 120.0 + 100.0 * std::cos(phase + shift);
+      row[x] = cv::saturate_cast<uint8_t>(v + n[x]);
+    }
+  }
+  return frame;
+}
+
+// Frames are shared between the cases that use them (generating 4096×3000 ones is slow).
+cv::Mat MakeFrame(int width, int height, double shift, bool axis_y, bool flat, uint64_t seed) {
+  static std::map<std::tuple<int, double, bool, bool, uint64_t>, cv::Mat> cache;
+  const auto key = std::make_tuple(width, shift, axis_y, flat, seed);
+  auto it = cache.find(key);
+  if (it == cache.end()) {
+    it = cache.emplace(key, MakeFrameUncached(width, height, shift, axis_y, flat, seed)).first;
+  }
+  return it->second;
+}
+
+double TruePhase(int y, int x, int width) {
+  return 2 * std::numbers::pi * 64.0 * width / 1280.0 * (x + 0.1 * y) / width;
+}
+
+// Args: case index into kMethodCases, size index into kSizes. Threads: all (2 on the VM).
+void BM_PhaseMethod(benchmark::State& state) {
+  const MethodCase& c = kMethodCases[state.range(0)];
+  const int width = kSizes[state.range(1)][0], height = kSizes[state.range(1)][1];
+  const std::string kind = c.shifts;
+  std::vector<double> shifts, actual;
+  for (int k = 0; k < c.frames; ++k) {
+    if (kind == "quarter") {
+      actual.push_back(k * std::numbers::pi / 2);
+    } else if (kind == "unknown") {
+      actual.push_back(k * 1.3);  // Carré's equal step, also fine for AIA
+    } else if (kind == "flat") {
+      actual.push_back(k * std::numbers::pi / 2);
+    } else {
+      actual.push_back(2 * std::numbers::pi * k / c.frames);
+    }
+  }
+  shifts = actual;
+  if (kind == "unknown") shifts.assign(c.frames, kUnknownShift);
+  std::vector<cv::Mat> frames;
+  for (int k = 0; k < c.frames; ++k) {
+    const bool flat = kind == "flat" && k == 2;
+    const bool orthogonal = kind == "orthogonal" && k == 1;
+    frames.push_back(
+        MakeFrame(width, height, orthogonal ? 0.0 : actual[k], orthogonal, flat, k + 1));
+  }
+  PhaseMethodOptions options;
+  options.method = c.method;
+  if (kind == "equal-nolut") options.ratio_lut_size = 0;
+  PhaseRetrieval out;
+  for (auto _ : state) {
+    RetrievePhase(frames, shifts, options, &out);
+    benchmark::DoNotOptimize(out.phase.phase.data);
+    benchmark::ClobberMemory();
+  }
+  state.SetItemsProcessed(state.iterations() * static_cast<int64_t>(width) * height);
+  // Accuracy: RMS of the wrapped error over valid pixels away from the borders (FTP's taper).
+  double sum2 = 0.0;
+  long n = 0;
+  for (int y = height / 8; y < height - height / 8; y += 4) {
+    for (int x = width / 8; x < width - width / 8; x += 4) {
+      if (!out.phase.valid(y, x)) continue;
+      const double e =
+          std::remainder(out.phase.phase(y, x) - TruePhase(y, x, width), 2 * std::numbers::pi);
+      sum2 += e * e;
+      ++n;
+    }
+  }
+  state.counters["rms_error_rad"] = std::sqrt(sum2 / std::max<long>(n, 1));
+  state.counters["width"] = width;
+  state.counters["height"] = height;
+  state.SetLabel(std::string(ToString(c.method)) + (kind == "equal-nolut" ? "-nolut" : "") +
+                 " N=" + std::to_string(c.frames));
+}
+
+void MethodArgs(benchmark::internal::Benchmark* b) {
+  b->ArgNames({"case", "size"});
+  for (int size = 0; size < 2; ++size) {
+    for (int i = 0; i < static_cast<int>(std::size(kMethodCases)); ++i) b->Args({i, size});
+  }
+}
+BENCHMARK(BM_PhaseMethod)
+    ->Apply(MethodArgs)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
     ->ComputeStatistics("min", Min);
 
 }  // namespace

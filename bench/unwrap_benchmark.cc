@@ -6,8 +6,14 @@
 //   BM_UnwrapWithGrayCode6     complementary code (2^6 = 2·32 periods), decoded stripes given.
 //   BM_GrayCodeDecodeAndUnwrap both steps, as a scan runs them.
 //   BM_RepairFringeOrders      a smooth absolute phase map with 1 % isolated order errors.
+//   BM_UnwrapSpatial/<method>  spatial unwrapping of one wrapped map (64 periods across, a
+//                              wavy surface, σ = 0.1 rad), default options, no quality map;
+//                              counter `correct` = fraction of pixels with the right order.
+//   BM_LocateMarker            sub-pixel marker line per row + absolute phase for one region.
 #include "fringe/unwrap/gray_code.h"
+#include "fringe/unwrap/marker.h"
 #include "fringe/unwrap/order_consistency.h"
+#include "fringe/unwrap/spatial.h"
 #include "fringe/unwrap/temporal.h"
 
 #include <benchmark/benchmark.h>
@@ -174,6 +180,78 @@ void BM_RepairFringeOrders(benchmark::State& state) {
   SetPixels(state);
 }
 BENCHMARK(BM_RepairFringeOrders)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+// The finest level of MakeLevel's surface (64 periods across), absolute and wrapped.
+struct SpatialInput {
+  cv::Mat_<float> truth, wrapped;
+};
+
+const SpatialInput& Spatial() {
+  static const SpatialInput input = [] {
+    SpatialInput in;
+    std::mt19937_64 rng(11);
+    std::normal_distribution<double> noise(0.0, 0.1);
+    in.truth.create(kRows, kCols);
+    in.wrapped.create(kRows, kCols);
+    for (int y = 0; y < kRows; ++y) {
+      for (int x = 0; x < kCols; ++x) {
+        const double phi = 2 * kPi * 64 * Column(x, y) / kCols + 3.0 * std::sin(y / 90.0);
+        in.truth(y, x) = static_cast<float>(phi);
+        in.wrapped(y, x) = static_cast<float>(Wrap(phi + noise(rng)));
+      }
+    }
+    return in;
+  }();
+  return input;
+}
+
+void BM_UnwrapSpatial(benchmark::State& state) {
+  const SpatialInput& in = Spatial();
+  SpatialUnwrapOptions options;
+  options.method = static_cast<SpatialMethod>(state.range(0));
+  state.SetLabel(ToString(options.method));
+  SpatialUnwrapResult r;
+  for (auto _ : state) {
+    r = UnwrapSpatial(in.wrapped, cv::Mat(), cv::Mat(), options);
+    benchmark::DoNotOptimize(r.phase.data);
+  }
+  const double k0 = std::nearbyint((r.phase(0, 0) - in.truth(0, 0)) / (2 * kPi));
+  long good = 0;
+  for (int i = 0; i < kRows * kCols; ++i)
+    good += std::nearbyint((r.phase(i) - in.truth(i)) / (2 * kPi)) == k0 ? 1 : 0;
+  state.counters["correct"] = static_cast<double>(good) / (kRows * kCols);
+  SetPixels(state);
+}
+BENCHMARK(BM_UnwrapSpatial)
+    ->DenseRange(0, static_cast<int>(SpatialMethod::kWeightedLeastSquares))
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
+void BM_LocateMarker(benchmark::State& state) {
+  const SpatialInput& in = Spatial();
+  // Offset 100, modulation 80, a 2-px line at projector column 640 (camera ≈ projector here).
+  const cv::Mat_<float> offset(kRows, kCols, 100.0f), modulation(kRows, kCols, 80.0f);
+  cv::Mat_<float> marker(kRows, kCols, 20.0f);
+  for (int y = 0; y < kRows; ++y) {
+    for (int x = 0; x < kCols; ++x) {
+      const double u = Column(x, y);
+      const double cover = std::min(u + 0.5, 641.0) - std::max(u - 0.5, 639.0);
+      marker(y, x) = static_cast<float>(20.0 + 160.0 * std::clamp(cover, 0.0, 1.0));
+    }
+  }
+  const SpatialUnwrapResult relative = UnwrapSpatial(in.wrapped, cv::Mat(), cv::Mat(), {});
+  const double marker_phase = 2 * kPi * 64 * 640.0 / kCols;
+  AbsolutePhaseResult a;
+  for (auto _ : state) {
+    const std::vector<MarkerSighting> s =
+        LocateMarker(marker, offset, modulation, cv::Mat(), MarkerSearch::kAlongRows);
+    a = AbsoluteFromMarker(relative, s, MarkerSearch::kAlongRows, marker_phase);
+    benchmark::DoNotOptimize(a.phase.data);
+  }
+  state.counters["decided"] = a.decided_regions;
+  SetPixels(state);
+}
+BENCHMARK(BM_LocateMarker)->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 }  // namespace fringe

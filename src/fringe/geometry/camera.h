@@ -7,6 +7,7 @@
 
 #include <Eigen/Core>
 
+#include <optional>
 #include <string>
 #include <vector>
 
@@ -42,12 +43,32 @@ struct PinholeModel {
   bool HasDistortion() const;
 };
 
+/// Projector intensity response: the normalised brightness r(v) in [0, 1] a camera sees for
+/// pattern value v in [0, 1] (offset and gain removed). With `lut` empty r(v) = v^gamma;
+/// otherwise r is piecewise linear through lut[i] = r(i/(n−1)), n >= 2, non-decreasing from
+/// lut[0] = 0 to lut[n−1] = 1. Calibrated by fringe::CalibrateProjectorResponse
+/// (fringe/phase/gamma.h), which also applies and inverts it.
+struct ProjectorResponse {
+  double gamma = 1.0;       ///< > 0; used when `lut` is empty.
+  std::vector<double> lut;  ///< r at n equally spaced pattern values; empty: the power law.
+};
+
+/// Projector lens model: a pinhole (perspective fringes) or a telecentric lens (orthographic
+/// projection: collimated fringes, "model": "telecentric-projector" in fringe-calibration/1).
+enum class ProjectorLens { kPinhole, kTelecentric };
+
 /// Camera + projector calibration (fringe-calibration/1).
 struct Calibration {
   PinholeModel camera;
   PinholeModel projector;
   Eigen::Matrix3d R = Eigen::Matrix3d::Identity();  ///< proj_from_cam rotation.
   Eigen::Vector3d T = Eigen::Vector3d::Zero();      ///< proj_from_cam translation, mm.
+  /// kTelecentric: the projector is orthographic, projector.K = [[m_x, 0, c_x], [0, m_y, c_y],
+  /// [0, 0, 1]] with m in px/mm, u = m_x·X_p + c_x, v = m_y·Y_p + c_y for X_p = R·X_cam + T,
+  /// and projector.dist empty (see fringe/geometry/telecentric.h).
+  ProjectorLens projector_lens = ProjectorLens::kPinhole;
+  /// Projector intensity response ("projector": {"response": ...}); absent: not calibrated.
+  std::optional<ProjectorResponse> projector_response;
 
   /// Both devices valid, R a proper rotation (|R^T R - I| < 1e-6, det R > 0), T finite and
   /// non-zero (a baseline is needed to triangulate). On failure returns false and says why:

@@ -140,6 +140,64 @@ ordered_json DeviceToJson(const PinholeModel& device, const std::string& name) {
   return out;
 }
 
+// "projector": {"response": {"gamma": g}} or {"response": {"lut": [r_0, ..., r_{n-1}]}}
+// (ProjectorResponse); `name` is the response's own name.
+ProjectorResponse ReadResponse(const json& object, const std::string& name) {
+  ExpectObject(object, name);
+  ProjectorResponse response;
+  const json* gamma = Find(object, "gamma");
+  const json* lut = Find(object, "lut");
+  if ((gamma == nullptr) == (lut == nullptr)) {
+    FRINGE_THROW(FormatError) << name << ": expected exactly one of \"gamma\" and \"lut\"";
+  }
+  if (gamma != nullptr) {
+    response.gamma = AsFiniteNumber(*gamma, KeyName(name, "gamma"));
+    if (!(response.gamma > 0.0)) {
+      FRINGE_THROW(FormatError) << KeyName(name, "gamma") << ": must be > 0 (got " << response.gamma
+                                << ")";
+    }
+    return response;
+  }
+  const std::string lut_name = KeyName(name, "lut");
+  ExpectArray(*lut, lut_name);
+  if (lut->size() < 2) {
+    FRINGE_THROW(FormatError) << lut_name << ": " << lut->size()
+                              << " entries (expected at least 2)";
+  }
+  for (std::size_t i = 0; i < lut->size(); ++i) {
+    const double r = AsFiniteNumber((*lut)[i], IndexName(lut_name, i));
+    if (r < 0.0 || r > 1.0 || (i > 0 && r < response.lut.back())) {
+      FRINGE_THROW(FormatError) << IndexName(lut_name, i) << ": " << r
+                                << " (expected non-decreasing values in [0, 1])";
+    }
+    response.lut.push_back(r);
+  }
+  return response;
+}
+
+ordered_json ResponseToJson(const ProjectorResponse& response) {
+  const bool lut_ok =
+      response.lut.empty() ||
+      (response.lut.size() >= 2 && response.lut.front() >= 0.0 && response.lut.back() <= 1.0 &&
+       std::is_sorted(response.lut.begin(), response.lut.end()));
+  if (!(response.gamma > 0.0) || !lut_ok) {
+    FRINGE_THROW(InvalidArgumentError)
+        << "refusing to write an invalid calibration: projector.response: expected gamma > 0 "
+           "and a lut of >= 2 non-decreasing values in [0, 1]";
+  }
+  ordered_json out;
+  if (response.lut.empty()) {
+    out["gamma"] = FiniteForJson(response.gamma, "projector.response.gamma");
+  } else {
+    ordered_json lut = ordered_json::array();
+    for (std::size_t i = 0; i < response.lut.size(); ++i) {
+      lut.push_back(FiniteForJson(response.lut[i], IndexName("projector.response.lut", i)));
+    }
+    out["lut"] = std::move(lut);
+  }
+  return out;
+}
+
 }  // namespace
 
 Calibration CalibrationFromJson(const nlohmann::json& root, const std::string& context) {
@@ -157,17 +215,31 @@ Calibration CalibrationFromJson(const nlohmann::json& root, const std::string& c
     FRINGE_THROW(FormatError) << KeyName(top, "units") << ": unsupported units \"" << units
                               << "\" (expected \"mm\": lengths are millimetres)";
   }
+  ProjectorLens lens = ProjectorLens::kPinhole;
   if (const json* model = Find(root, "model")) {
     const std::string model_name = AsString(*model, KeyName(top, "model"));
-    if (model_name != "pinhole") {
+    if (model_name == "telecentric-projector") {
+      lens = ProjectorLens::kTelecentric;
+    } else if (model_name == "reference-plane") {
+      FRINGE_THROW(FormatError) << KeyName(top, "model")
+                                << ": \"reference-plane\" is a reference-plane system, not a "
+                                   "camera + projector calibration (read it with "
+                                   "ReadReferencePlaneCalibration)";
+    } else if (model_name != "pinhole") {
       FRINGE_THROW(FormatError) << KeyName(top, "model") << ": unsupported model \"" << model_name
-                                << "\" (this version reads \"pinhole\")";
+                                << "\" (this version reads \"pinhole\", "
+                                   "\"telecentric-projector\" and \"reference-plane\")";
     }
   }
 
   Calibration calibration;
+  calibration.projector_lens = lens;
   calibration.camera = ReadDevice(root, "camera", top);
   calibration.projector = ReadDevice(root, "projector", top);
+  if (const json* response = Find(Require(root, "projector", top), "response")) {
+    calibration.projector_response =
+        ReadResponse(*response, KeyName(KeyName(top, "projector"), "response"));
+  }
   calibration.R = ReadRotation(Require(root, "R", top), KeyName(top, "R"));
   calibration.T = AsVector3(Require(root, "T", top), KeyName(top, "T"));
   if (calibration.T.norm() == 0.0) {
@@ -188,8 +260,14 @@ nlohmann::ordered_json CalibrationToJson(const Calibration& calibration) {
   ordered_json out;
   out["format"] = kFormat;
   out["units"] = "mm";
+  if (calibration.projector_lens == ProjectorLens::kTelecentric) {
+    out["model"] = "telecentric-projector";
+  }
   out["camera"] = DeviceToJson(calibration.camera, "camera");
   out["projector"] = DeviceToJson(calibration.projector, "projector");
+  if (calibration.projector_response) {
+    out["projector"]["response"] = ResponseToJson(*calibration.projector_response);
+  }
   out["R"] = MatrixToJson(calibration.R, "R");
   out["T"] = VectorToJson(calibration.T, "T");
   return out;
@@ -197,6 +275,95 @@ nlohmann::ordered_json CalibrationToJson(const Calibration& calibration) {
 
 Calibration ReadCalibration(const std::filesystem::path& path) {
   return CalibrationFromJson(ReadJsonFile(path), path.string() + ":");
+}
+
+ReferencePlaneGeometry ReferencePlaneFromJson(const nlohmann::json& root,
+                                              const std::string& context) {
+  const std::string top = context;
+  const std::string name = context.ends_with(':') ? context.substr(0, context.size() - 1) : context;
+  ExpectObject(root, name);
+  const std::string format = AsString(Require(root, "format", top), KeyName(top, "format"));
+  if (!IsSupportedFormat(format, kFormat)) {
+    FRINGE_THROW(FormatError) << KeyName(top, "format") << ": expected \"" << kFormat
+                              << "\" (got \"" << format << "\")";
+  }
+  const std::string units = AsString(Require(root, "units", top), KeyName(top, "units"));
+  if (units != "mm") {
+    FRINGE_THROW(FormatError) << KeyName(top, "units") << ": unsupported units \"" << units
+                              << "\" (expected \"mm\")";
+  }
+  const std::string model = AsString(Require(root, "model", top), KeyName(top, "model"));
+  if (model != "reference-plane") {
+    FRINGE_THROW(FormatError) << KeyName(top, "model") << ": expected \"reference-plane\" (got \""
+                              << model << "\")";
+  }
+  ReferencePlaneGeometry g;
+  g.camera = ReadDevice(root, "camera", top);
+  const std::string rp = KeyName(top, "reference_plane");
+  const json& plane = Require(root, "reference_plane", top);
+  ExpectObject(plane, rp);
+  g.R = ReadRotation(Require(plane, "R", rp), KeyName(rp, "R"));
+  g.camera_center = AsVector3(Require(plane, "camera_center", rp), KeyName(rp, "camera_center"));
+  const std::string illumination =
+      AsString(Require(plane, "illumination", rp), KeyName(rp, "illumination"));
+  try {
+    g.illumination = ParseIllumination(illumination);
+  } catch (const InvalidArgumentError& e) {
+    FRINGE_THROW(FormatError) << KeyName(rp, "illumination") << ": " << e.what();
+  }
+  if (g.illumination == Illumination::kPerspective) {
+    g.projector_center =
+        AsVector3(Require(plane, "projector_center", rp), KeyName(rp, "projector_center"));
+  } else {
+    g.light_direction =
+        AsVector3(Require(plane, "light_direction", rp), KeyName(rp, "light_direction"));
+  }
+  g.fringe_frequency_per_mm = AsFiniteNumber(Require(plane, "fringe_frequency_per_mm", rp),
+                                             KeyName(rp, "fringe_frequency_per_mm"));
+  std::string why;
+  if (!g.IsValid(&why)) FRINGE_THROW(FormatError) << rp << ": " << why;
+  return g;
+}
+
+nlohmann::ordered_json ReferencePlaneToJson(const ReferencePlaneGeometry& g) {
+  std::string why;
+  if (!g.IsValid(&why)) {
+    FRINGE_THROW(InvalidArgumentError)
+        << "refusing to write an invalid reference-plane model: " << why;
+  }
+  ordered_json out;
+  out["format"] = kFormat;
+  out["units"] = "mm";
+  out["model"] = "reference-plane";
+  out["camera"] = DeviceToJson(g.camera, "camera");
+  ordered_json plane;
+  plane["R"] = MatrixToJson(g.R, "reference_plane.R");
+  plane["camera_center"] = VectorToJson(g.camera_center, "reference_plane.camera_center");
+  plane["illumination"] = ToString(g.illumination);
+  if (g.illumination == Illumination::kPerspective) {
+    plane["projector_center"] =
+        VectorToJson(g.projector_center, "reference_plane.projector_center");
+  } else {
+    plane["light_direction"] = VectorToJson(g.light_direction, "reference_plane.light_direction");
+  }
+  plane["fringe_frequency_per_mm"] = g.fringe_frequency_per_mm;
+  out["reference_plane"] = std::move(plane);
+  return out;
+}
+
+ReferencePlaneGeometry ReadReferencePlaneCalibration(const std::filesystem::path& path) {
+  return ReferencePlaneFromJson(ReadJsonFile(path), path.string() + ":");
+}
+
+void WriteReferencePlaneCalibration(const ReferencePlaneGeometry& geometry,
+                                    const std::filesystem::path& path) {
+  ordered_json out;
+  try {
+    out = ReferencePlaneToJson(geometry);
+  } catch (const InvalidArgumentError& e) {
+    throw InvalidArgumentError(path.string() + ": " + e.what());
+  }
+  WriteJsonFile(out, path);
 }
 
 void WriteCalibration(const Calibration& calibration, const std::filesystem::path& path) {

@@ -2,6 +2,7 @@
 #pragma once
 
 #include "fringe/geometry/camera.h"
+#include "fringe/geometry/reference_plane.h"
 
 #include <nlohmann/json.hpp>
 
@@ -27,5 +28,16 @@ void WriteCalibration(const Calibration& calibration, const std::filesystem::pat
 Calibration CalibrationFromJson(const nlohmann::json& json, const std::string& context);
 /// The JSON object WriteCalibration writes. Throws InvalidArgumentError when invalid.
 nlohmann::ordered_json CalibrationToJson(const Calibration& calibration);
+
+/// A reference-plane system: fringe-calibration/1 with "model": "reference-plane", the camera
+/// and a "reference_plane" object (docs/formats.md). Errors name the file and key as
+/// ReadCalibration does; ReadCalibration itself rejects this model with a hint.
+ReferencePlaneGeometry ReadReferencePlaneCalibration(const std::filesystem::path& path);
+/// Throws InvalidArgumentError (writing nothing) when the geometry is invalid.
+void WriteReferencePlaneCalibration(const ReferencePlaneGeometry& geometry,
+                                    const std::filesystem::path& path);
+ReferencePlaneGeometry ReferencePlaneFromJson(const nlohmann::json& json,
+                                              const std::string& context);
+nlohmann::ordered_json ReferencePlaneToJson(const ReferencePlaneGeometry& geometry);
 
 }  // namespace fringe

@@ -297,6 +297,49 @@ TEST(CalibrationIoTest, ZeroBaselineIsRejected) {
   ExpectBad(dir, j.dump(), "calibration.json: T: zero baseline");
 }
 
+TEST(CalibrationIoTest, ProjectorResponseRoundTripsAndIsOptional) {
+  const auto dir = testing::TempDir();
+  EXPECT_FALSE(
+      ReadCalibration((WriteCalibration(MakeCalibration(), dir / "a.json"), dir / "a.json"))
+          .projector_response.has_value());
+  Calibration c = MakeCalibration();
+  c.projector_response = ProjectorResponse{};
+  c.projector_response->gamma = 2.2;
+  WriteCalibration(c, dir / "gamma.json");
+  EXPECT_NE(ReadText(dir / "gamma.json").find("\"response\": {\n   \"gamma\": 2.2"),
+            std::string::npos);
+  Calibration back = ReadCalibration(dir / "gamma.json");
+  ASSERT_TRUE(back.projector_response.has_value());
+  EXPECT_EQ(back.projector_response->gamma, 2.2);
+  EXPECT_TRUE(back.projector_response->lut.empty());
+  c.projector_response->lut = {0.0, 0.1234567890123, 0.5, 1.0};
+  WriteCalibration(c, dir / "lut.json");
+  back = ReadCalibration(dir / "lut.json");
+  ASSERT_TRUE(back.projector_response.has_value());
+  EXPECT_EQ(back.projector_response->lut, c.projector_response->lut);  // round-trip precision
+  c.projector_response->lut.clear();
+  c.projector_response->gamma = -1.0;
+  EXPECT_THROW_MSG(WriteCalibration(c, dir / "bad.json"),
+                   InvalidArgumentError,
+                   "projector.response: expected gamma > 0");
+}
+
+TEST(CalibrationIoTest, BadProjectorResponsesAreNamed) {
+  const auto dir = testing::TempDir();
+  json j = ValidJson(dir);
+  j["projector"]["response"] = {{"gamma", -2}};
+  ExpectBad(dir, j.dump(), "calibration.json: projector.response.gamma: must be > 0 (got -2)");
+  j["projector"]["response"] = json::object();
+  ExpectBad(dir, j.dump(), "projector.response: expected exactly one of \"gamma\" and \"lut\"");
+  j["projector"]["response"] = {{"lut", {0.0}}};
+  ExpectBad(dir, j.dump(), "projector.response.lut: 1 entries (expected at least 2)");
+  j["projector"]["response"] = {{"lut", {0.0, 0.6, 0.5, 1.0}}};
+  ExpectBad(
+      dir, j.dump(), "projector.response.lut[2]: 0.5 (expected non-decreasing values in [0, 1])");
+  j["projector"]["response"] = 2.2;
+  ExpectBad(dir, j.dump(), "projector.response");
+}
+
 TEST(CalibrationIoTest, WritingAnInvalidCalibrationThrows) {
   const auto dir = testing::TempDir();
   Calibration c = MakeCalibration();

@@ -20,7 +20,7 @@ using namespace io_internal;
 
 constexpr std::string_view kFormat = "fringe-truth/1";
 constexpr const char* kTruthFile = "truth.json";
-constexpr std::array<std::string_view, 3> kObjectKinds = {"plane", "sphere", "box"};
+constexpr std::array<std::string_view, 4> kObjectKinds = {"plane", "sphere", "box", "mesh"};
 
 // Default file names of the maps (the "files" object of truth.json may name others).
 constexpr const char* kXyzFile = "xyz.tiff";
@@ -29,6 +29,9 @@ constexpr const char* kObjectIdFile = "object_id.png";
 constexpr const char* kNormalFile = "normal.tiff";
 constexpr const char* kModulationFile = "modulation.tiff";
 constexpr const char* kProjectorUvFile = "projector_uv.tiff";
+constexpr const char* kVisibleFile = "visible.png";
+constexpr const char* kShadowFile = "shadow.png";
+constexpr const char* kPhaseFile = "phase.tiff";
 
 bool IsObjectKind(const std::string& kind) {
   for (std::string_view k : kObjectKinds) {
@@ -97,7 +100,7 @@ TruthObject ObjectFromJson(const json& value, const std::string& name) {
   object.kind = AsString(Require(value, "kind", name), KeyName(name, "kind"));
   if (!IsObjectKind(object.kind)) {
     FRINGE_THROW(FormatError) << KeyName(name, "kind") << ": unknown kind \"" << object.kind
-                              << "\" (expected plane, sphere or box)";
+                              << "\" (expected plane, sphere, box or mesh)";
   }
   object.center = AsVector3(Require(value, "center", name), KeyName(name, "center"));
   if (const json* radius = Find(value, "radius")) {
@@ -116,7 +119,7 @@ TruthObject ObjectFromJson(const json& value, const std::string& name) {
   if (object.kind == "plane" && !(object.normal.norm() > 0)) {
     FRINGE_THROW(FormatError) << KeyName(name, "normal") << ": a plane needs a non-zero normal";
   }
-  if (object.kind == "box" && !(object.size.minCoeff() > 0)) {
+  if ((object.kind == "box" || object.kind == "mesh") && !(object.size.minCoeff() > 0)) {
     FRINGE_THROW(FormatError) << KeyName(name, "size")
                               << ": a box needs three positive edge lengths";
   }
@@ -135,6 +138,17 @@ void WriteGroundTruth(const GroundTruth& truth, const std::filesystem::path& fol
   CheckMapSize(truth.normal, size, "normal");
   CheckMapSize(truth.modulation, size, "modulation");
   CheckMapSize(truth.projector_uv, size, "projector_uv");
+  CheckMapSize(truth.visible, size, "visible");
+  CheckMapSize(truth.shadow, size, "shadow");
+  CheckMapSize(truth.phase, size, "phase");
+  if (truth.phase_axis != "x" && truth.phase_axis != "y") {
+    FRINGE_THROW(InvalidArgumentError) << "WriteGroundTruth: phase_axis must be \"x\" or \"y\" "
+                                       << "(got \"" << truth.phase_axis << "\")";
+  }
+  if (!(truth.phase_periods >= 0) || !std::isfinite(truth.phase_periods)) {
+    FRINGE_THROW(InvalidArgumentError) << "WriteGroundTruth: phase_periods must be finite and "
+                                       << ">= 0 (got " << truth.phase_periods << ")";
+  }
   if (!(truth.noise_sigma_dn >= 0) || !std::isfinite(truth.noise_sigma_dn)) {
     FRINGE_THROW(InvalidArgumentError) << "WriteGroundTruth: noise_sigma_dn must be finite and "
                                        << ">= 0 (got " << truth.noise_sigma_dn << ")";
@@ -145,13 +159,17 @@ void WriteGroundTruth(const GroundTruth& truth, const std::filesystem::path& fol
   out["width"] = size.width;
   out["height"] = size.height;
   out["noise_sigma_dn"] = truth.noise_sigma_dn;
+  if (!truth.phase.empty()) {
+    out["phase_periods"] = truth.phase_periods;
+    out["phase_axis"] = truth.phase_axis;
+  }
   ordered_json objects = ordered_json::array();
   for (std::size_t i = 0; i < truth.objects.size(); ++i) {
     const TruthObject& object = truth.objects[i];
     const std::string name = "WriteGroundTruth: objects[" + std::to_string(i) + "]";
     if (!IsObjectKind(object.kind)) {
       FRINGE_THROW(InvalidArgumentError) << name << ".kind: unknown kind \"" << object.kind
-                                         << "\" (expected plane, sphere or box)";
+                                         << "\" (expected plane, sphere, box or mesh)";
     }
     ordered_json entry;
     entry["name"] = object.name;
@@ -190,6 +208,18 @@ void WriteGroundTruth(const GroundTruth& truth, const std::filesystem::path& fol
   if (!truth.projector_uv.empty()) {
     files["projector_uv"] = kProjectorUvFile;
     WriteFloatTiff(truth.projector_uv, folder / kProjectorUvFile);
+  }
+  if (!truth.visible.empty()) {
+    files["visible"] = kVisibleFile;
+    WritePng(cv::Mat(truth.visible) != 0, folder / kVisibleFile);
+  }
+  if (!truth.shadow.empty()) {
+    files["shadow"] = kShadowFile;
+    WritePng(cv::Mat(truth.shadow) != 0, folder / kShadowFile);
+  }
+  if (!truth.phase.empty()) {
+    files["phase"] = kPhaseFile;
+    WriteFloatTiff(truth.phase, folder / kPhaseFile);
   }
   out["files"] = std::move(files);
   out["objects"] = std::move(objects);
@@ -260,6 +290,31 @@ GroundTruth ReadGroundTruth(const std::filesystem::path& folder) {
   if (const auto path = map_path("projector_uv")) {
     truth.projector_uv = ReadFloatTiff(*path, 2, "the projector (u, v) map");
     CheckReadSize(truth.projector_uv, size, *path, file);
+  }
+  auto read_mask = [&](std::string_view key, const char* what, cv::Mat_<uint8_t>* out) {
+    if (const auto path = map_path(key)) {
+      const cv::Mat mask = ReadPng(*path, CV_8UC1, what);
+      CheckReadSize(mask, size, *path, file);
+      cv::Mat binary = mask != 0;
+      *out = binary / 255;
+    }
+  };
+  read_mask("visible", "the 8-bit visibility mask", &truth.visible);
+  read_mask("shadow", "the 8-bit shadow mask", &truth.shadow);
+  if (const auto path = map_path("phase")) {
+    truth.phase = ReadFloatTiff(*path, 1, "the absolute phase map");
+    CheckReadSize(truth.phase, size, *path, file);
+    if (const json* periods = Find(root, "phase_periods")) {
+      truth.phase_periods = AsFiniteNumber(*periods, KeyName(top, "phase_periods"));
+    }
+    if (const json* axis = Find(root, "phase_axis")) {
+      truth.phase_axis = AsString(*axis, KeyName(top, "phase_axis"));
+      if (truth.phase_axis != "x" && truth.phase_axis != "y") {
+        FRINGE_THROW(FormatError) << KeyName(top, "phase_axis")
+                                  << ": expected \"x\" or \"y\" (got \"" << truth.phase_axis
+                                  << "\")";
+      }
+    }
   }
 
   const std::string objects_name = KeyName(top, "objects");

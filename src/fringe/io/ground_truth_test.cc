@@ -208,5 +208,53 @@ TEST(GroundTruthTest, ReadNamesMissingAndInconsistentFiles) {
       ReadGroundTruth(dir), FormatError, "truth.json: format: expected \"fringe-truth/1\"");
 }
 
+// The virtual scanner's extra maps: visibility and shadow masks, the true absolute phase with
+// its frequency and axis, and mesh objects.
+TEST(GroundTruthTest, VisibilityShadowPhaseAndMeshesRoundTrip) {
+  const auto dir = testing::TempDir() / "truth";
+  GroundTruth t = MakeTruth();
+  t.visible.create(kRows, kCols);
+  t.shadow.create(kRows, kCols);
+  t.phase.create(kRows, kCols);
+  for (int y = 0; y < kRows; ++y) {
+    for (int x = 0; x < kCols; ++x) {
+      t.visible(y, x) = std::isfinite(t.xyz(y, x)[0]);
+      t.shadow(y, x) = t.visible(y, x) && !t.lit_visible(y, x);
+      t.phase(y, x) = t.lit_visible(y, x) ? 0.01f * t.projector_uv(y, x)[0] : kNaN;
+    }
+  }
+  t.phase_periods = 64.0;
+  t.phase_axis = "y";
+  TruthObject mesh;
+  mesh.name = "tooth";
+  mesh.kind = "mesh";
+  mesh.center = Eigen::Vector3d(0, 0, 28);
+  mesh.size = Eigen::Vector3d(20, 18, 7.4);
+  t.objects.push_back(mesh);
+  WriteGroundTruth(t, dir);
+  EXPECT_TRUE(std::filesystem::exists(dir / "visible.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "shadow.png"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "phase.tiff"));
+  const GroundTruth back = ReadGroundTruth(dir);
+  EXPECT_EQ(CountMismatches(back.visible, t.visible), 0);
+  EXPECT_EQ(CountMismatches(back.shadow, t.shadow), 0);
+  EXPECT_EQ(CountMismatches(back.phase, t.phase), 0);
+  EXPECT_EQ(back.phase_periods, 64.0);
+  EXPECT_EQ(back.phase_axis, "y");
+  ASSERT_EQ(back.objects.size(), 3u);
+  EXPECT_EQ(back.objects[2].kind, "mesh");
+  EXPECT_EQ(back.objects[2].size, mesh.size);
+
+  t.phase_axis = "z";
+  EXPECT_THROW_MSG(WriteGroundTruth(t, dir),
+                   InvalidArgumentError,
+                   "WriteGroundTruth: phase_axis must be \"x\" or \"y\" (got \"z\")");
+  t.phase_axis = "x";
+  t.shadow.create(kRows, kCols + 2);
+  EXPECT_THROW_MSG(WriteGroundTruth(t, dir),
+                   InvalidArgumentError,
+                   "WriteGroundTruth: shadow is 42x24, expected 40x24 like xyz");
+}
+
 }  // namespace
 }  // namespace fringe

@@ -30,6 +30,8 @@ const char* KindName(PatternKind kind) {
       return "gray";
     case PatternKind::kFlat:
       return "flat";
+    case PatternKind::kMarker:
+      return "marker";
   }
   return "flat";
 }
@@ -45,7 +47,11 @@ nlohmann::ordered_json ToOrderedJson(const PatternSpec& spec) {
     case PatternKind::kSinusoid:
       out["axis"] = AxisName(spec.axis);
       out["periods"] = FiniteForJson(spec.periods, "pattern.periods");
-      out["shift"] = FiniteForJson(spec.shift, "pattern.shift");
+      if (spec.shift_known) {
+        out["shift"] = FiniteForJson(spec.shift, "pattern.shift");
+      } else {
+        out["shift"] = nullptr;  // unknown: estimated from the images (Carré, AIA)
+      }
       break;
     case PatternKind::kGray:
       out["axis"] = AxisName(spec.axis);
@@ -55,6 +61,10 @@ nlohmann::ordered_json ToOrderedJson(const PatternSpec& spec) {
       break;
     case PatternKind::kFlat:
       out["level"] = FiniteForJson(spec.level, "pattern.level");
+      break;
+    case PatternKind::kMarker:
+      out["axis"] = AxisName(spec.axis);
+      out[spec.axis == Axis::kY ? "v" : "u"] = FiniteForJson(spec.position, "pattern.position");
       break;
   }
   return out;
@@ -77,7 +87,13 @@ PatternSpec PatternFromJson(const nlohmann::json& object, const std::string& con
     if (!(spec.periods > 0)) {
       FRINGE_THROW(FormatError) << periods_name << ": must be > 0 (got " << spec.periods << ")";
     }
-    spec.shift = AsFiniteNumber(Require(object, "shift", context), KeyName(context, "shift"));
+    const json& shift = Require(object, "shift", context);
+    if (shift.is_null()) {
+      spec.shift = 0.0;  // unknown: estimated from the images (Carré, AIA)
+      spec.shift_known = false;
+    } else {
+      spec.shift = AsFiniteNumber(shift, KeyName(context, "shift"));
+    }
   } else if (kind == "gray") {
     spec.kind = PatternKind::kGray;
     spec.axis = AxisFromJson(object, context);
@@ -107,9 +123,15 @@ PatternSpec PatternFromJson(const nlohmann::json& object, const std::string& con
         FRINGE_THROW(FormatError) << level_name << ": must be in [0, 1] (got " << spec.level << ")";
       }
     }
+  } else if (kind == "marker") {
+    // A line at projector column "u" (axis x) or row "v" (axis y).
+    spec.kind = PatternKind::kMarker;
+    spec.axis = AxisFromJson(object, context);
+    const char* key = spec.axis == Axis::kY ? "v" : "u";
+    spec.position = AsFiniteNumber(Require(object, key, context), KeyName(context, key));
   } else {
     FRINGE_THROW(FormatError) << kind_name << ": unknown kind \"" << kind
-                              << "\" (expected sinusoid, gray or flat)";
+                              << "\" (expected sinusoid, gray, flat or marker)";
   }
   std::string why;
   if (!spec.IsValid(&why)) FRINGE_THROW(FormatError) << context << ": " << why;

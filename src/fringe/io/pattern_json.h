@@ -22,9 +22,9 @@ nlohmann::json ToJson(const PatternSpec& spec);
 
 /// Parses and validates a pattern object. `context` names the object in messages and keys
 /// are appended to it: with context "scan.json: images[3].pattern" a bad kind reads
-/// "scan.json: images[3].pattern.kind: unknown kind \"dots\" (expected sinusoid, gray or flat)".
-/// Required keys: sinusoid axis, periods (finite, > 0), shift (finite, radians); gray axis,
-/// bit, bits (integers, 1 <= bits <= 24, 0 <= bit < bits); optional: gray inverted (default
+/// "scan.json: images[3].pattern.kind: unknown kind \"dots\" (expected sinusoid, gray, flat or
+/// marker)". Required keys: sinusoid axis, periods (finite, > 0), shift (finite, radians); gray
+/// axis, bit, bits (integers, 1 <= bits <= 24, 0 <= bit < bits); optional: gray inverted (default
 /// false), flat level (in [0, 1], default 1). Throws FormatError.
 PatternSpec PatternFromJson(const nlohmann::json& json, const std::string& context);
 

@@ -89,7 +89,7 @@ TEST(PatternJsonTest, UnknownKindNamesTheKey) {
   EXPECT_THROW_MSG(PatternFromJson(json::parse(R"({"kind": "dots"})"), kContext),
                    FormatError,
                    "scan.json: images[3].pattern.kind: unknown kind \"dots\" (expected sinusoid, "
-                   "gray or flat)");
+                   "gray, flat or marker)");
 }
 
 TEST(PatternJsonTest, MissingKeyIsNamed) {
@@ -154,11 +154,60 @@ TEST(PatternJsonTest, OutOfRangeValuesAreNamed) {
                    "pattern.level: must be in [0, 1] (got 1.5)");
 }
 
+TEST(PatternJsonTest, NullShiftMeansUnknownAndRoundTrips) {
+  const PatternSpec spec = PatternFromJson(
+      json::parse(R"({"kind": "sinusoid", "axis": "x", "periods": 8, "shift": null})"), kContext);
+  EXPECT_EQ(spec.kind, PatternKind::kSinusoid);
+  EXPECT_FALSE(spec.shift_known);
+  EXPECT_EQ(spec.shift, 0.0);
+  EXPECT_EQ(ToOrderedJson(spec).dump(),
+            R"({"kind":"sinusoid","axis":"x","periods":8.0,"shift":null})");
+  EXPECT_FALSE(PatternFromJson(ToJson(spec), kContext).shift_known);
+  // A known shift stays known; a string is still an error.
+  EXPECT_TRUE(PatternFromJson(json::parse(R"({"kind": "sinusoid", "axis": "x", "periods": 8,
+                                             "shift": 1.5})"),
+                              kContext)
+                  .shift_known);
+  EXPECT_THROW_MSG(PatternFromJson(json::parse(R"({"kind": "sinusoid", "axis": "x", "periods": 8,
+                                      "shift": "a"})"),
+                                   kContext),
+                   FormatError,
+                   "pattern.shift");
+}
+
 TEST(PatternJsonTest, NonFiniteValuesCannotBeWritten) {
   PatternSpec spec;
   spec.kind = PatternKind::kSinusoid;
   spec.periods = std::nan("");
   EXPECT_THROW_MSG(ToJson(spec), InvalidArgumentError, "pattern.periods: cannot write nan");
+}
+
+TEST(PatternJsonTest, MarkerRoundTripsWithItsAxisKey) {
+  const PatternSpec x =
+      PatternFromJson(json::parse(R"({"kind": "marker", "axis": "x", "u": 640})"), kContext);
+  EXPECT_EQ(x.kind, PatternKind::kMarker);
+  EXPECT_EQ(x.axis, Axis::kX);
+  EXPECT_EQ(x.position, 640.0);
+  EXPECT_EQ(ToOrderedJson(x).dump(), R"({"kind":"marker","axis":"x","u":640.0})");
+  const PatternSpec y = PatternSpec::Marker(Axis::kY, 399.75);
+  EXPECT_EQ(ToOrderedJson(y).dump(), R"({"kind":"marker","axis":"y","v":399.75})");
+  const PatternSpec back = PatternFromJson(ToJson(y), kContext);
+  EXPECT_EQ(back.axis, Axis::kY);
+  EXPECT_EQ(back.position, 399.75);
+}
+
+TEST(PatternJsonTest, MarkerErrorsNameTheKey) {
+  EXPECT_THROW_MSG(
+      PatternFromJson(json::parse(R"({"kind": "marker", "axis": "x", "v": 3})"), kContext),
+      FormatError,
+      "scan.json: images[3].pattern.u: missing required key");
+  EXPECT_THROW_MSG(
+      PatternFromJson(json::parse(R"({"kind": "marker", "axis": "y", "v": "top"})"), kContext),
+      FormatError,
+      "scan.json: images[3].pattern.v");
+  EXPECT_THROW_MSG(PatternFromJson(json::parse(R"({"kind": "marker", "u": 3})"), kContext),
+                   FormatError,
+                   "scan.json: images[3].pattern.axis: missing required key");
 }
 
 }  // namespace

@@ -27,7 +27,7 @@ struct ScanManifest {
 
 /// Reads and validates a fringe-scan/1 manifest. Throws IoError (unreadable file) or
 /// FormatError naming the file and key, e.g. "scan.json: images[3].pattern.kind: unknown kind
-/// \"dots\" (expected sinusoid, gray or flat)".
+/// \"dots\" (expected sinusoid, gray, flat or marker)".
 ScanManifest ReadScanManifest(const std::filesystem::path& path);
 
 /// Writes a fringe-scan/1 manifest (pretty-printed JSON).

@@ -329,7 +329,7 @@ TEST(LoadScanErrorsTest, UnknownKindNamesImageIndexAndFile) {
   EXPECT_THROW_MSG(LoadScan(dir / "scan.json"),
                    FormatError,
                    "scan.json: images[1].pattern.kind: unknown kind \"dots\" (expected sinusoid, "
-                   "gray or flat) for image file \"b.png\"");
+                   "gray, flat or marker) for image file \"b.png\"");
 }
 
 TEST(LoadScanErrorsTest, MissingKeys) {

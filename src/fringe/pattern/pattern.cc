@@ -46,6 +46,12 @@ double ProfileValue(const PatternSpec& spec, double coord, int extent) {
     }
     case PatternKind::kFlat:
       return spec.level;
+    case PatternKind::kMarker: {
+      // Fraction of the pixel footprint [coord - 0.5, coord + 0.5] inside the line.
+      const double lo = std::max(coord - 0.5, spec.position - 0.5 * kMarkerLineWidthPx);
+      const double hi = std::min(coord + 0.5, spec.position + 0.5 * kMarkerLineWidthPx);
+      return std::clamp(hi - lo, 0.0, 1.0);
+    }
   }
   return 0.0;
 }
@@ -102,6 +108,14 @@ PatternSpec PatternSpec::Flat(double level) {
   return spec;
 }
 
+PatternSpec PatternSpec::Marker(Axis axis, double position) {
+  PatternSpec spec;
+  spec.kind = PatternKind::kMarker;
+  spec.axis = axis;
+  spec.position = position;
+  return spec;
+}
+
 bool PatternSpec::IsValid(std::string* why) const {
   if (axis != Axis::kX && axis != Axis::kY) return Fail(why, "axis is neither x nor y");
   switch (kind) {
@@ -136,6 +150,13 @@ bool PatternSpec::IsValid(std::string* why) const {
         return Fail(why, s.str());
       }
       return true;
+    case PatternKind::kMarker:
+      if (!std::isfinite(position)) {
+        std::ostringstream s;
+        s << "position = " << position << ", expected a finite value";
+        return Fail(why, s.str());
+      }
+      return true;
   }
   return Fail(why, "unknown pattern kind");
 }
@@ -146,6 +167,7 @@ std::string PatternSpec::Describe() const {
   switch (kind) {
     case PatternKind::kSinusoid:
       s << " " << ToString(axis) << " periods=" << periods << " shift=" << shift;
+      if (!shift_known) s << " (unknown)";
       break;
     case PatternKind::kGray:
       s << " " << ToString(axis) << " bit=" << bit << " bits=" << bits;
@@ -153,6 +175,9 @@ std::string PatternSpec::Describe() const {
       break;
     case PatternKind::kFlat:
       s << " level=" << level;
+      break;
+    case PatternKind::kMarker:
+      s << " " << ToString(axis) << " position=" << position;
       break;
   }
   return s.str();
@@ -166,6 +191,8 @@ const char* ToString(PatternKind kind) {
       return "gray";
     case PatternKind::kFlat:
       return "flat";
+    case PatternKind::kMarker:
+      return "marker";
   }
   return "unknown";
 }

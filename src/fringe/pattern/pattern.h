@@ -16,26 +16,38 @@
 
 namespace fringe {
 
-enum class PatternKind { kSinusoid, kGray, kFlat };
+enum class PatternKind { kSinusoid, kGray, kFlat, kMarker };
+
+/// Width of a marker line, projector pixels (the line covers [position - 1, position + 1]).
+inline constexpr double kMarkerLineWidthPx = 2.0;
 enum class Axis { kX, kY };
 
 /// What one projector image shows. Only the fields of its `kind` are meaningful.
 struct PatternSpec {
   PatternKind kind = PatternKind::kFlat;
-  Axis axis = Axis::kX;   ///< sinusoid, gray: direction the value varies along.
-  double periods = 1.0;   ///< sinusoid: periods across the projector width (or height).
-  double shift = 0.0;     ///< sinusoid: phase shift, radians.
+  Axis axis = Axis::kX;  ///< sinusoid, gray: direction the value varies along.
+  double periods = 1.0;  ///< sinusoid: periods across the projector width (or height).
+  double shift = 0.0;    ///< sinusoid: phase shift, radians.
+  /// sinusoid: false when the shift is unknown to the reconstruction (a piezo shifter, a
+  /// manifest with "shift": null): methods that estimate the shifts (Carré, AIA) then apply.
+  /// `shift` still drives rendering (the simulator projects it) but is not written out.
+  bool shift_known = true;
   int bit = 0;            ///< gray: 0 = most significant bit.
   int bits = 1;           ///< gray: number of bits; 2^bits stripes across the projector.
   bool inverted = false;  ///< gray: shows the complement of the bit.
   double level = 1.0;     ///< flat: value in [0, 1].
+  /// marker: centre of a bright line kMarkerLineWidthPx wide, projector column u (axis x) or
+  /// row v (axis y); each projector pixel shows the fraction of its footprint
+  /// [c - 0.5, c + 0.5] the line covers (1 inside, 0 off the line). Finite.
+  double position = 0.0;
 
   static PatternSpec Sinusoid(Axis axis, double periods, double shift);
   static PatternSpec Gray(Axis axis, int bit, int bits, bool inverted = false);
   static PatternSpec Flat(double level);
+  static PatternSpec Marker(Axis axis, double position);
 
   /// Checks the fields of its kind (periods > 0 and finite, 0 <= bit < bits <= 24, level in
-  /// [0, 1]); on failure returns false and says why.
+  /// [0, 1], marker position finite); on failure returns false and says why.
   bool IsValid(std::string* why) const;
   /// One-line description, e.g. "sinusoid x periods=64 shift=1.5708".
   std::string Describe() const;

@@ -284,5 +284,30 @@ TEST(PatternTest, DescribeAndToString) {
   EXPECT_STREQ(ToString(Axis::kY), "y");
 }
 
+TEST(PatternTest, MarkerIsATwoPixelLineOfPixelFootprintCoverage) {
+  // Centred on a pixel centre: that pixel fully lit, its neighbours half, the rest dark; the
+  // line's light (sum over columns) is its width, and its centroid is the position.
+  const cv::Mat_<float> m = RenderPattern(PatternSpec::Marker(Axis::kX, 640), 1280, 4);
+  EXPECT_EQ(m(2, 640), 1.0f);
+  EXPECT_EQ(m(2, 639), 0.5f);
+  EXPECT_EQ(m(2, 641), 0.5f);
+  EXPECT_EQ(m(2, 638), 0.0f);
+  EXPECT_EQ(cv::sum(m.row(0))[0], kMarkerLineWidthPx);
+  const PatternSpec off = PatternSpec::Marker(Axis::kY, 10.3);
+  double sum = 0.0, moment = 0.0;
+  for (int v = 0; v < 20; ++v) {
+    const double value = PatternValue(off, 3.0, v, 16, 20);
+    sum += value;
+    moment += value * v;
+  }
+  EXPECT_NEAR(sum, kMarkerLineWidthPx, 1e-12);
+  EXPECT_NEAR(moment / sum, 10.3, 1e-12);  // a box integrated over pixels keeps its centroid
+  EXPECT_EQ(off.Describe(), "marker y position=10.3");
+  EXPECT_STREQ(ToString(PatternKind::kMarker), "marker");
+  std::string why;
+  EXPECT_FALSE(PatternSpec::Marker(Axis::kX, NAN).IsValid(&why));
+  EXPECT_EQ(why, "position = nan, expected a finite value");
+}
+
 }  // namespace
 }  // namespace fringe

@@ -1,7 +1,8 @@
 fringe_add_module(NAME phase
-  SOURCES phase_shift.cc noise_estimate.cc
-  PUBLIC_DEPS fringe::core opencv_core
-  PRIVATE_DEPS Eigen3::Eigen)
+  SOURCES phase_shift.cc noise_estimate.cc phase_method.cc unknown_shifts.cc fourier.cc gamma.cc
+          quality_map.cc
+  PUBLIC_DEPS fringe::core fringe::geometry opencv_core
+  PRIVATE_DEPS Eigen3::Eigen opencv_imgproc)
 # errno from sqrt, and comparisons treated as possibly trapping, would keep branches in the
 # per-pixel loops and stop their vectorisation. Neither changes any computed value.
 target_compile_options(fringe_phase PRIVATE
@@ -10,3 +11,8 @@ target_compile_options(fringe_phase PRIVATE
 fringe_add_test(phase phase_shift_test Eigen3::Eigen)
 fringe_add_test(phase fast_atan2_test)
 fringe_add_test(phase noise_estimate_test)
+fringe_add_test(phase phase_method_test)
+fringe_add_test(phase unknown_shifts_test)
+fringe_add_test(phase fourier_test)
+fringe_add_test(phase gamma_test)
+fringe_add_test(phase quality_map_test fringe::unwrap)

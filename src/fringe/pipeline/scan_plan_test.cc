@@ -5,6 +5,7 @@
 #include "fringe/pattern/pattern_set.h"
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 namespace fringe {
@@ -108,8 +109,33 @@ TEST(ScanPlanTest, BadPatternSetsNameWhatIsMissing) {
   EXPECT_THROW_MSG(PlanScan(std::vector<PatternSpec>{PatternSpec::Flat(1)}),
                    InvalidArgumentError,
                    "no sinusoid images");
-  EXPECT_THROW_MSG(
-      ParseUnwrapMethod("spatial"), InvalidArgumentError, "expected auto, hierarchical or gray");
+  EXPECT_THROW_MSG(ParseUnwrapMethod("planar"),
+                   InvalidArgumentError,
+                   "expected auto, hierarchical, gray or spatial");
+}
+
+// One frequency with a marker image: auto picks spatial unwrapping; without the marker the
+// error says what is missing; unknown shifts are planned as NaN.
+TEST(ScanPlanTest, SingleFrequencyWithMarkerIsSpatial) {
+  std::vector<PatternSpec> patterns = Set({16}, 4, 0);
+  const std::vector<PatternSpec> no_marker = patterns;
+  patterns.push_back(PatternSpec::Marker(Axis::kX, 640));
+  const ScanPlan plan = PlanScan(patterns);
+  ASSERT_EQ(plan.axes.size(), 1u);
+  EXPECT_EQ(plan.axes[0].method, UnwrapMethod::kSpatial);
+  ASSERT_EQ(plan.markers.size(), 1u);
+  EXPECT_EQ(plan.markers[plan.axes[0].marker].image, 4);
+  EXPECT_EQ(plan.markers[0].position, 640);
+  EXPECT_NE(plan.Describe().find("spatial over 4-step x 16 periods + marker at u = 640"),
+            std::string::npos);
+  EXPECT_THROW_MSG(PlanScan(no_marker, UnwrapMethod::kSpatial),
+                   InvalidArgumentError,
+                   "spatial unwrapping needs a marker image on this axis");
+  std::vector<PatternSpec> unknown = Set({1, 8}, 4, 0);
+  for (PatternSpec& p : unknown) p.shift_known = false;
+  const ScanPlan piezo = PlanScan(unknown);
+  EXPECT_FALSE(piezo.sinusoids[0].ShiftsKnown());
+  EXPECT_TRUE(std::isnan(piezo.sinusoids[0].shifts[1]));
 }
 
 TEST(ScanPlanTest, GrayCodeCoarserThanThePeriodIsRejected) {

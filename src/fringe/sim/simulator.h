@@ -1,8 +1,10 @@
-// The virtual scanner: renders projector patterns as the camera sees them on an analytic
-// scene, with exact ground truth (docs/simulation.md states the physics).
+// The virtual scanner: renders projector patterns as the camera sees them on a scene of
+// primitives and meshes, with exact ground truth (docs/simulation.md states the physics).
 //
-// The scene is static, so its geometry is traced once (TraceScene) and every pattern is shaded
-// from the cached hits (ShadePattern), in parallel over rows. Noise is a pure function of
+// A static scene's geometry is traced once (TraceScene): every camera sample's hit, its
+// projector coordinate and the pattern-independent radiometric weights are cached, and every
+// pattern is shaded from them (ShadePattern), in parallel over rows. A moving scene
+// (Scene::frames) is traced once per image on the same BVH. Noise is a pure function of
 // (seed, image index, pixel): the images do not depend on thread scheduling.
 #pragma once
 
@@ -36,13 +38,24 @@ struct SimulationOptions {
   bool IsValid(std::string* why) const;
 };
 
+/// Separable projector-pixel weights of one camera sample (pixel-grid sampling): the sample
+/// receives Σ_i Σ_j wu[i]·wv[j]·E(u0 + i, v0 + j) of the projector's emission image E.
+struct ProjectorTaps {
+  static constexpr int kMaxTaps = 6;
+  int16_t u0 = 0, v0 = 0;
+  uint8_t nu = 0, nv = 0;
+  float wu[kMaxTaps] = {}, wv[kMaxTaps] = {};
+  float sum_u = 0.0f, sum_v = 0.0f;  ///< Σ wu, Σ wv (for patterns that vary along one axis).
+};
+
 /// A scene traced once from the camera: per-pixel radiometry that every pattern reuses.
 struct TracedScene {
   GroundTruth truth;  ///< geometry, lit mask, modulation, projector_uv, objects.
-  /// H×W, gain·albedo·ambient_dn of the surface seen, DN; 0 where the ray hits nothing.
+  /// H×W, gain·exposure·albedo·ambient_dn of the surface seen (mean over the pixel's samples),
+  /// DN; 0 where the ray hits nothing.
   cv::Mat_<float> ambient_dn;
-  /// H×W, gain·albedo·projector_dn·cosθ_p·falloff, DN for a white projector pixel (before the
-  /// black level); 0 where the surface is not lit.
+  /// H×W, gain·exposure·projector_dn·cosθ_p·falloff·(albedo + specular lobe) of the centre
+  /// ray, DN for a white projector pixel (before the black level); 0 where it is not lit.
   cv::Mat_<float> projector_dn;
   /// H×W, projector pixel (u, v) in double precision; NaN where not lit.
   cv::Mat_<cv::Vec2d> projector_uv;
@@ -52,13 +65,42 @@ struct TracedScene {
   double noise_sigma_dn = 0.0;  ///< Gaussian σ added before rounding, DN.
   int bit_depth = 8;
   uint64_t seed = 1;
+
+  /// Shading samples per pixel: the camera's samples_per_pixel, plus the interreflection
+  /// samples when enabled. Sample s of pixel (x, y) is entry (y·W + x)·samples_per_pixel + s.
+  int samples_per_pixel = 1;
+  /// Per sample: DN it receives from a white projector pixel (its share of the pixel, the
+  /// BRDF, cos θ_p, falloff, gain and exposure included); 0 where it receives no light.
+  std::vector<float> sample_white;
+  std::vector<cv::Vec2d> sample_uv;        ///< analytic sampling: projector (u, v) per sample.
+  std::vector<ProjectorTaps> sample_taps;  ///< pixel-grid sampling: weights per sample.
+  SensorOptions sensor;                    ///< the scene's sensor (noise model, depth, ...).
+  ProjectorOptions projector;              ///< the scene's projector options.
 };
 
-/// Traces the camera's view of `scene`. Throws InvalidArgumentError when the scene or the
-/// options are not valid.
+/// The light a projector pixel emits for `pattern`, as the pixel-grid model sees it: the
+/// pattern rendered at the projector's pixel centres, quantized to `options.pattern_bits`,
+/// then black + (1 − black)·q^gamma. width × height, CV_32FC1.
+cv::Mat_<float> ProjectorEmission(const PatternSpec& pattern,
+                                  const ProjectorOptions& options,
+                                  double black_level,
+                                  int width,
+                                  int height);
+
+/// Traces the camera's view of `scene` in the pose of frame 0 (Scene::frames). Throws
+/// InvalidArgumentError when the scene or the options are not valid.
 TracedScene TraceScene(const Scene& scene,
                        const SimulationOptions& options = {},
                        const ProgressCallback& progress = {});
+
+class SceneTracer;
+/// Traces frame `frame` of `scene` with a tracer built for scene.objects (reuse it across
+/// frames of a moving scene).
+TracedScene TraceSceneFrame(const Scene& scene,
+                            const SceneTracer& tracer,
+                            int frame,
+                            const SimulationOptions& options = {},
+                            const ProgressCallback& progress = {});
 
 /// Shades `pattern` as image number `image_index` (selects the noise stream) into `image`,
 /// which is (re)allocated as H×W CV_8UC1 or CV_16UC1 (the scene's bit depth) unless it already
@@ -73,9 +115,11 @@ struct Simulation {
   GroundTruth truth;
 };
 
-/// Renders each pattern as the camera sees it (image k uses noise stream k). Throws
-/// InvalidArgumentError naming the pattern index when a pattern is not valid, or when the
-/// scene or options are not valid.
+/// Renders each pattern as the camera sees it (image k uses noise stream k, frame k's pose
+/// and shift error). The ground truth is that of frame 0; its `phase` is the absolute phase of
+/// the sinusoid with the most periods (none when there is no sinusoid). Throws
+/// InvalidArgumentError naming the pattern index when a pattern is not valid, when the scene
+/// or options are not valid, or when frames.poses has fewer poses than patterns.
 Simulation Simulate(const Scene& scene,
                     std::span<const PatternSpec> patterns,
                     const SimulationOptions& options = {},
