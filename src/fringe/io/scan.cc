@@ -151,6 +151,16 @@ ScanManifest ReadScanManifest(const std::filesystem::path& path) {
     manifest.calibration = value;
   }
 
+  if (const json* bits = Find(root, "bit_depth")) {
+    const std::string name = KeyName(top, "bit_depth");
+    const long value = AsInteger(*bits, name);
+    if (value < 8 || value > 16) {
+      FRINGE_THROW(FormatError) << name << ": " << value
+                                << " significant bits, expected 8 to 16 (or no key)";
+    }
+    manifest.bit_depth = static_cast<int>(value);
+  }
+
   const std::string images_name = KeyName(top, "images");
   const json& images = Require(root, "images", top);
   ExpectArray(images, images_name);
@@ -181,6 +191,7 @@ void WriteScanManifest(const ScanManifest& manifest, const std::filesystem::path
   ordered_json out;
   out["format"] = kFormat;
   if (!manifest.calibration.empty()) out["calibration"] = manifest.calibration.generic_string();
+  if (manifest.bit_depth > 0) out["bit_depth"] = manifest.bit_depth;
   ordered_json images = ordered_json::array();
   for (std::size_t i = 0; i < manifest.images.size(); ++i) {
     const ScanImage& image = manifest.images[i];
@@ -296,6 +307,12 @@ Scan LoadScan(const std::filesystem::path& manifest_path,
   scan.images.reserve(count);
   for (DecodedImage& image : decoded) scan.images.push_back(std::move(image.image));
   scan.bit_depth = depth == CV_16U ? 16 : 8;
+  if (scan.manifest.bit_depth > scan.bit_depth) {
+    FRINGE_THROW(FormatError) << KeyName(top, "bit_depth") << ": " << scan.manifest.bit_depth
+                              << " significant bits, but the images are " << scan.bit_depth
+                              << "-bit";
+  }
+  scan.significant_bits = scan.manifest.bit_depth > 0 ? scan.manifest.bit_depth : scan.bit_depth;
   return scan;
 }
 

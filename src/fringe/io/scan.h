@@ -22,6 +22,10 @@ struct ScanImage {
 /// The content of a scan.json.
 struct ScanManifest {
   std::filesystem::path calibration;  ///< as written; empty when the manifest has none.
+  /// "bit_depth": significant bits of the camera values (e.g. 12 for a 12-bit sensor stored
+  /// in 16-bit PNGs), 8..16; 0 when absent (the files' own depth). Must not exceed the
+  /// files' depth (LoadScan checks).
+  int bit_depth = 0;
   std::vector<ScanImage> images;
 };
 
@@ -39,7 +43,10 @@ struct Scan {
   ScanManifest manifest;
   Calibration calibration;
   std::vector<cv::Mat> images;  ///< CV_8UC1 or CV_16UC1, all the same size and depth.
-  int bit_depth = 8;            ///< 8 or 16.
+  int bit_depth = 8;            ///< 8 or 16: the files' depth.
+  /// Significant bits of the values: manifest.bit_depth, else bit_depth. Full scale is
+  /// 2^significant_bits - 1.
+  int significant_bits = 8;
 };
 
 /// Loads a scan.json, its calibration and every image. Checks: every file exists and is a

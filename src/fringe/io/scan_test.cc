@@ -434,6 +434,26 @@ TEST(LoadScanErrorsTest, ImageSizeDiffersFromCalibrationCamera) {
   EXPECT_THROW_MSG(LoadScan(dir / "scan.json"), FormatError, "calibration.json)");
 }
 
+// "bit_depth": significant bits, 8..16, at most the files' depth; round trip.
+TEST(LoadScanErrorsTest, SignificantBits) {
+  const auto dir = testing::TempDir();
+  WriteText(dir / "scan.json", R"({"format": "fringe-scan/1", "bit_depth": 20, "images": [
+      {"file": "a.png", "pattern": {"kind": "flat"}}]})");
+  EXPECT_THROW_MSG(ReadScanManifest(dir / "scan.json"),
+                   FormatError,
+                   "scan.json: bit_depth: 20 significant bits, expected 8 to 16");
+  WriteScanFolder(dir, 5);
+  ScanManifest manifest = ReadScanManifest(dir / "scan.json");
+  EXPECT_EQ(manifest.bit_depth, 0);
+  EXPECT_EQ(LoadScan(dir / "scan.json").significant_bits, 8);
+  manifest.bit_depth = 12;
+  WriteScanManifest(manifest, dir / "scan.json");
+  EXPECT_EQ(ReadScanManifest(dir / "scan.json").bit_depth, 12);
+  EXPECT_THROW_MSG(LoadScan(dir / "scan.json"),
+                   FormatError,
+                   "bit_depth: 12 significant bits, but the images are 8-bit");
+}
+
 TEST(LoadScanErrorsTest, MismatchedBitDepths) {
   const auto dir = testing::TempDir();
   WriteScanFolder(dir, 5);

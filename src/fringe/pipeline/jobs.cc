@@ -187,7 +187,9 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
   const Scan scan = LoadScan(job.scan, job.calibration, progress);
   std::vector<PatternSpec> patterns;
   for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
-  const Reconstructor reconstructor(scan.calibration, patterns, job.options);
+  ReconstructOptions options = job.options;
+  if (options.significant_bits == 0) options.significant_bits = scan.significant_bits;
+  const Reconstructor reconstructor(scan.calibration, patterns, options);
   Reconstruction r;
   reconstructor.Reconstruct(scan.images, &r, progress);
 

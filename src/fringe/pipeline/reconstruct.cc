@@ -244,6 +244,9 @@ bool ReconstructOptions::IsValid(std::string* why) const {
     return fail("unwrap_confidence must be finite and >= 0");
   }
   std::string inner;
+  if (significant_bits != 0 && (significant_bits < 8 || significant_bits > 16)) {
+    return fail("significant_bits must be 0 (the files' depth) or 8..16");
+  }
   if (!phase.IsValid(&inner)) return fail("phase: " + inner);
   if (!hierarchical.IsValid(&inner)) return fail("hierarchical: " + inner);
   if (!gray.IsValid(&inner)) return fail("gray: " + inner);
@@ -306,9 +309,20 @@ Reconstructor::~Reconstructor() = default;
 Reconstructor::Reconstructor(Reconstructor&&) noexcept = default;
 Reconstructor& Reconstructor::operator=(Reconstructor&&) noexcept = default;
 
+double Reconstructor::FullScale(int file_bit_depth) const {
+  const int bits = file_bit_depth == 16 && options_.significant_bits > 0
+                       ? std::min(options_.significant_bits, 16)
+                       : file_bit_depth;
+  return std::ldexp(1.0, bits) - 1.0;
+}
+
 PhaseShiftOptions Reconstructor::PhaseOptionsFor(int bit_depth) const {
   PhaseShiftOptions phase_options = options_.phase;
-  const double full_scale = bit_depth == 16 ? 65535.0 : 255.0;
+  const double full_scale = FullScale(bit_depth);
+  // Values of fewer significant bits than the files hold saturate at their own ceiling.
+  if (phase_options.saturation_level < 0.0f && full_scale < (bit_depth == 16 ? 65535.0 : 255.0)) {
+    phase_options.saturation_level = static_cast<float>(full_scale);
+  }
   phase_options.min_modulation =
       static_cast<float>(options_.min_modulation_8bit * full_scale / 255.0);
   phase_options.output_samples = false;  // not used downstream: saves a map write per group
@@ -344,7 +358,7 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   out->bit_depth = images[0].depth() == CV_16U ? 16 : 8;
   Progress bar(progress, "reconstruct", 4);
   const PhaseShiftOptions phase_options = PhaseOptionsFor(out->bit_depth);
-  const double full_scale = out->bit_depth == 16 ? 65535.0 : 255.0;
+  const double full_scale = FullScale(out->bit_depth);
   const AxisPlan& primary = plan_.PrimaryAxis();
   const DecodePass* single_pass = out->bit_depth == 16 ? decode_16bit_.get() : decode_8bit_.get();
   const int decoded_axes = options_.use_both_axes ? static_cast<int>(plan_.axes.size()) : 1;
@@ -673,7 +687,9 @@ Reconstruction ReconstructScan(const Scan& scan,
   std::vector<PatternSpec> patterns;
   patterns.reserve(scan.manifest.images.size());
   for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
-  Reconstructor reconstructor(scan.calibration, patterns, options);
+  ReconstructOptions scan_options = options;
+  if (scan_options.significant_bits == 0) scan_options.significant_bits = scan.significant_bits;
+  Reconstructor reconstructor(scan.calibration, patterns, scan_options);
   Reconstruction result;
   reconstructor.Reconstruct(scan.images, &result, progress);
   return result;

@@ -39,6 +39,11 @@ struct ReconstructOptions {
   /// Fringe modulation B below this marks a pixel invalid, in 8-bit grey levels; scaled by
   /// (2^bits - 1)/255 for other bit depths. Overrides phase.min_modulation.
   double min_modulation_8bit = 3.0;
+  /// Significant bits of 16-bit images (e.g. 12 for a 12-bit sensor in 16-bit files): sets
+  /// the full scale 2^bits - 1 that scales min_modulation_8bit and the Gray-code contrast, and
+  /// the automatic saturation level. 0: the files' depth. ReconstructScan takes it from the
+  /// manifest's "bit_depth".
+  int significant_bits = 0;
   PhaseShiftOptions phase;  ///< min_modulation is set from min_modulation_8bit.
   /// How each sinusoid group's phase is retrieved (phase_method.h); auto = least squares for
   /// known shifts (a closed form where it is the same estimate), AIA or Carré for unknown ones.
@@ -162,6 +167,7 @@ class Reconstructor {
 
  private:
   PhaseShiftOptions PhaseOptionsFor(int bit_depth) const;
+  double FullScale(int file_bit_depth) const;
   void UnwrapWithMarker(std::span<const cv::Mat> images,
                         const AxisPlan& axis,
                         Reconstruction* out,

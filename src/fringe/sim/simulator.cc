@@ -1015,6 +1015,9 @@ void WriteSimulation(const Scene& scene,
   }
   ScanManifest manifest;
   manifest.calibration = "calibration.json";
+  if (scene.sensor.bit_depth != 8 && scene.sensor.bit_depth != 16) {
+    manifest.bit_depth = scene.sensor.bit_depth;  // e.g. 12 bits in 16-bit PNGs
+  }
   for (size_t k = 0; k < patterns.size(); ++k) {
     const std::string name = SimulationImageName(static_cast<int>(k));
     const std::filesystem::path path = folder / name;
