@@ -8,9 +8,12 @@
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
 
+#include <cmath>
 #include <cstdio>
 #include <iostream>
+#include <sstream>
 #include <string>
+#include <vector>
 
 namespace {
 
@@ -70,6 +73,28 @@ struct PatternFlags {
   }
 };
 
+// "a,b,c" -> numbers (any sign); InvalidArgumentError naming the flag otherwise.
+std::vector<double> ParseNumberList(const std::string& text, const std::string& flag) {
+  std::vector<double> values;
+  std::stringstream stream(text);
+  std::string item;
+  while (std::getline(stream, item, ',')) {
+    size_t used = 0;
+    double value = 0.0;
+    try {
+      value = std::stod(item, &used);
+    } catch (const std::exception&) {
+      used = 0;
+    }
+    if (used == 0 || used != item.size() || !std::isfinite(value)) {
+      FRINGE_THROW(fringe::InvalidArgumentError)
+          << flag << ": \"" << item << "\" is not a number (in \"" << text << "\")";
+    }
+    values.push_back(value);
+  }
+  return values;
+}
+
 void Print(const nlohmann::json& report, bool json) {
   if (json) {
     std::cout << report.dump(2) << "\n";
@@ -126,12 +151,33 @@ int main(int argc, char** argv) {
   simulate->add_option("--camera-width",
                        simulate_job.camera_width,
                        "rescale the scene's camera to this width (same field of view)");
+  bool list_scenes = false;
+  std::string velocity, shift_errors;
+  simulate->add_flag("--list-scenes", list_scenes, "list the built-in scenes and exit");
+  simulate->add_option(
+      "--spp", simulate_job.samples_per_pixel, "camera samples per pixel (1, 4, 9, ...)");
+  simulate->add_option("--noise-model",
+                       simulate_job.noise_model,
+                       "gaussian or physical (shot + read + quantization)");
+  simulate->add_option(
+      "--projector-gamma", simulate_job.projector_gamma, "projector response exponent");
+  simulate->add_option(
+      "--projector-sampling", simulate_job.projector_sampling, "analytic or pixel-grid");
+  simulate->add_option(
+      "--f-number", simulate_job.f_number, "camera f-number (thin-lens defocus; with --focus-mm)");
+  simulate->add_option("--focus-mm", simulate_job.focus_mm, "camera focus distance, mm");
+  simulate->add_option("--velocity", velocity, "rigid motion per image, mm: x,y,z (conveyor)");
+  simulate->add_option(
+      "--shift-errors", shift_errors, "phase-shifter error per image, rad: e0,e1,...");
+  simulate->add_flag(
+      "--interreflection", simulate_job.interreflection, "one diffuse bounce between objects");
   simulate
       ->add_option("--poses",
                    simulate_job.poses,
                    "scene calibration-board: board poses (captures for `fringe calibrate`)")
       ->capture_default_str();
-  simulate->add_option("-o,--output", simulate_out, "output folder")->required();
+  simulate->add_option(
+      "-o,--output", simulate_out, "output folder (required unless --list-scenes)");
 
   // reconstruct
   fringe::ReconstructJob reconstruct_job;
@@ -277,8 +323,18 @@ int main(int argc, char** argv) {
       patterns_job.set = patterns_flags.ToOptions();
       patterns_job.output = patterns_out;
       Print(fringe::RunPatternsJob(patterns_job), true);
+    } else if (*simulate && list_scenes) {
+      for (const std::string& line : fringe::ListScenes()) std::cout << line << "\n";
     } else if (*simulate) {
+      if (simulate_out.empty()) {
+        FRINGE_THROW(fringe::InvalidArgumentError) << "simulate: -o/--output is required";
+      }
       simulate_job.set = simulate_flags.ToOptions();
+      if (!velocity.empty())
+        simulate_job.velocity_mm_per_frame = ParseNumberList(velocity, "--velocity");
+      if (!shift_errors.empty()) {
+        simulate_job.shift_errors_rad = ParseNumberList(shift_errors, "--shift-errors");
+      }
       simulate_job.output = simulate_out;
       Print(fringe::RunSimulateJob(simulate_job, progress), true);
     } else if (*reconstruct) {

@@ -137,6 +137,14 @@ nlohmann::json SimulateBoardJob(const SimulateJob& job, const ProgressCallback& 
           {"true_calibration", (job.output / "calibration_true.json").string()}};
 }
 
+std::vector<std::string> ListScenes() {
+  std::vector<std::string> lines = BuiltInSceneDescriptions();  // "name: description"
+  lines.push_back(
+      "calibration-board: checkerboard captures of the built-in rig for `fringe calibrate` "
+      "(--poses N)");
+  return lines;
+}
+
 nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress) {
   CheckAxisAndOutput(job.output, "simulate");
   if (job.scene == "calibration-board") return SimulateBoardJob(job, progress);
@@ -154,6 +162,27 @@ nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& pr
   }
   if (job.seed >= 0) scene.sensor.seed = static_cast<uint64_t>(job.seed);
   if (job.camera_width > 0) scene = WithCameraWidth(scene, job.camera_width);
+  if (job.samples_per_pixel > 0) scene.camera.samples_per_pixel = job.samples_per_pixel;
+  if (!job.noise_model.empty()) scene.sensor.noise_model = ParseNoiseModel(job.noise_model);
+  if (job.noise_sigma_dn >= 0.0 && job.noise_model.empty()) {
+    scene.sensor.noise_model = NoiseModel::kGaussian;  // --noise asks for Gaussian noise
+  }
+  if (job.projector_gamma > 0.0) scene.projector.gamma = job.projector_gamma;
+  if (!job.projector_sampling.empty()) {
+    scene.projector.sampling = ParsePatternSampling(job.projector_sampling);
+  }
+  if (job.f_number > 0.0) {
+    scene.camera.f_number = job.f_number;
+    scene.camera.focus_distance_mm = job.focus_mm;
+  }
+  if (!job.velocity_mm_per_frame.empty()) {
+    FRINGE_CHECK_EQ(job.velocity_mm_per_frame.size(), 3u)
+        << "--velocity: expected x,y,z in mm per image";
+    scene.frames.velocity_mm_per_frame = Eigen::Vector3d(
+        job.velocity_mm_per_frame[0], job.velocity_mm_per_frame[1], job.velocity_mm_per_frame[2]);
+  }
+  if (!job.shift_errors_rad.empty()) scene.frames.shift_errors_rad = job.shift_errors_rad;
+  if (job.interreflection) scene.illumination.interreflection = true;
   std::string why;
   FRINGE_CHECK(scene.IsValid(&why)) << "scene \"" << job.scene << "\": " << why;
   const std::vector<PatternSpec> patterns = MakePatternSet(job.set);

@@ -33,9 +33,21 @@ struct SimulateJob {
   long seed = -1;                ///< < 0: the scene's own.
   int camera_width = 0;          ///< > 0: rescale the scene's camera to this width.
   int poses = 12;                ///< scene "calibration-board": board poses to capture.
+  // Overrides of the scene's optics and sensor (unset: the scene's own).
+  int samples_per_pixel = 0;       ///< camera supersampling (a square: 1, 4, 9, ...).
+  std::string noise_model;         ///< "gaussian" or "physical".
+  double projector_gamma = 0.0;    ///< > 0: the projector's response exponent.
+  std::string projector_sampling;  ///< "analytic" or "pixel-grid".
+  double f_number = 0.0;           ///< > 0: camera thin-lens defocus with focus_mm.
+  double focus_mm = 0.0;
+  std::vector<double> velocity_mm_per_frame;  ///< 3 values: rigid motion per image (conveyor).
+  std::vector<double> shift_errors_rad;       ///< per image: phase-shifter error.
+  bool interreflection = false;               ///< one diffuse bounce.
   std::filesystem::path output;
 };
 nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress = {});
+/// The built-in scenes, one line each: "name: description".
+std::vector<std::string> ListScenes();
 
 /// `fringe reconstruct`: scan.json in, cloud (and optional XYZ map, report) out.
 struct ReconstructJob {
