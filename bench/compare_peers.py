@@ -189,7 +189,7 @@ def main():
     print("| implementation | median ms | points | ratio |")
     print("|---|---:|---:|---:|")
     print(f"| fringe (all cores) | {ours:.2f} | {our_points} | 1.0 |")
-    print(f"| numpy (1 core, no projector distortion) | {theirs:.2f} | {their_points} | "
+    print(f"| numpy (1 core, same steps) | {theirs:.2f} | {their_points} | "
           f"{theirs / ours:.1f}x slower |")
 
 
