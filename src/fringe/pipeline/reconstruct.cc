@@ -132,7 +132,9 @@ double MeasureNoise(std::span<const cv::Mat> images,
   }
   if (variance_pixels > 0) return std::sqrt(variance_sum / static_cast<double>(variance_pixels));
   const SinusoidGroup& finest = plan.sinusoids[finest_group];
-  if (shifts[finest_group].empty()) return std::numeric_limits<double>::quiet_NaN();
+  if (shifts[finest_group].size() < 3 || finest.images.size() < 3) {
+    return std::numeric_limits<double>::quiet_NaN();  // FTP, 2+1: no shifts to fit
+  }
   const std::vector<cv::Mat> frames = SampledRows(images, finest.images);
   ComputeWrappedPhase(frames, shifts[finest_group], phase_options, &sample);
   return EstimateNoiseFromPhaseRoughness(sample, static_cast<int>(finest.images.size()), 4);
@@ -264,7 +266,24 @@ Reconstructor::Reconstructor(const Calibration& calibration,
   std::string why;
   FRINGE_CHECK(options_.IsValid(&why)) << "reconstruction options: " << why;
   FRINGE_CHECK(calibration_.IsValid(&why)) << "calibration: " << why;
-  plan_ = PlanScan(patterns_, options_.unwrap);
+  FRINGE_CHECK(options_.phase_method != PhaseMethod::kFtpOrthogonal)
+      << "phase method ftp-orthogonal pairs an x- and a y-fringe image of one frequency: "
+         "available in the library (phase/fourier.h), not in scan reconstruction";
+  const int min_group_images = options_.phase_method == PhaseMethod::kFtp          ? 1
+                               : options_.phase_method == PhaseMethod::kTwoPlusOne ? 2
+                                                                                   : 3;
+  plan_ = PlanScan(patterns_, options_.unwrap, min_group_images);
+  if (options_.phase_method == PhaseMethod::kTwoPlusOne) {
+    for (size_t i = 0; i < patterns_.size(); ++i) {
+      if (patterns_[i].kind == PatternKind::kFlat && std::abs(patterns_[i].level - 0.5) < 1e-9) {
+        mean_flat_image_ = static_cast<int>(i);
+        break;
+      }
+    }
+    FRINGE_CHECK(mean_flat_image_ >= 0 || (plan_.white_image >= 0 && plan_.black_image >= 0))
+        << "phase method 2+1 needs the fringes' mean level: a flat image at level 0.5, or a "
+           "white and a black flat image";
+  }
   const ProjectorCoordinate coordinate = plan_.PrimaryAxis().axis == Axis::kX
                                              ? ProjectorCoordinate::kColumn
                                              : ProjectorCoordinate::kRow;
@@ -402,7 +421,23 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
         }
       }
       retrieval.phase = std::move(out->groups[g]);  // reuse the buffers
-      RetrievePhase(Gather(images, group.images), group_shifts, group_options, &retrieval);
+      std::vector<cv::Mat> frames = Gather(images, group.images);
+      if (group_options.method == PhaseMethod::kTwoPlusOne) {
+        // The flat frame last, at the fringes' mean level: the 0.5 flat, else (white +
+        // black)/2 in float (the fringes converted with it, so the types match).
+        if (mean_flat_image_ >= 0) {
+          frames.push_back(images[mean_flat_image_]);
+        } else {
+          for (cv::Mat& f : frames) f.convertTo(f, CV_32F);
+          cv::Mat white, black, mean;
+          images[plan_.white_image].convertTo(white, CV_32F);
+          images[plan_.black_image].convertTo(black, CV_32F);
+          cv::addWeighted(white, 0.5, black, 0.5, 0.0, mean);
+          frames.push_back(mean);
+        }
+        group_shifts.push_back(0.0);
+      }
+      RetrievePhase(frames, group_shifts, group_options, &retrieval);
       if (!group.ShiftsKnown() && group_options.method != PhaseMethod::kLeastSquares) {
         estimated.emplace_back(group.axis, retrieval.shifts);
       }

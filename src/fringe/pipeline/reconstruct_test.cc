@@ -160,6 +160,62 @@ TEST(ReconstructTest, BallBarSizeAndSpacingErrorsAreZeroWithinTheirUncertainty) 
   EXPECT_LE(std::abs(e.sphere_spacing_errors[0].second), 3.0 * e.sphere_spacing_sigmas_mm[0]);
 }
 
+// Fewer fringe images through the whole pipeline: FTP (one image) and 2+1 (two images + the
+// mean level from the white and black flats), each unwrapped spatially and made absolute by
+// a marker image. Their noise exceeds the 4-step bound the evaluation predicts by the
+// methods' own noise gain (FTP's band-limited filter: ~1.4×, 2+1 with a (W+B)/2 flat:
+// ~1.7×); 2.5× is the margin, with no gross outlier and nearly every lit pixel kept.
+TEST(ReconstructTest, FourierAndTwoPlusOneReconstructWithAMarker) {
+  const Scene scene = SmallScene("plane", 640, 1.0);
+  PatternSetOptions set;
+  set.periods = {64};
+  set.steps = 4;
+  set.marker_px = 640;
+  set.flats = true;
+  const std::vector<PatternSpec> all = MakePatternSet(set);  // 4 fringes, marker, white, black
+  const Simulation sim = Simulate(scene, all);
+  const cv::Mat_<float> predicted = [&] {
+    const Reconstructor four(scene.calibration, all);
+    return PredictRangeSigma(four, sim.truth.xyz, sim.truth.modulation, sim.truth.noise_sigma_dn);
+  }();
+  struct Case {
+    PhaseMethod method;
+    std::vector<int> images;
+    double min_completeness;
+  };
+  for (const Case& c : {Case{PhaseMethod::kFtp, {0, 4}, 0.9},
+                        Case{PhaseMethod::kTwoPlusOne, {0, 1, 4, 5, 6}, 0.99}}) {
+    std::vector<PatternSpec> patterns;
+    std::vector<cv::Mat> images;
+    for (int i : c.images) {
+      patterns.push_back(all[i]);
+      images.push_back(sim.images[i]);
+    }
+    ReconstructOptions options;
+    options.phase_method = c.method;
+    const Reconstructor reconstructor(scene.calibration, patterns, options);
+    EXPECT_EQ(reconstructor.plan().PrimaryAxis().method, UnwrapMethod::kSpatial);
+    Reconstruction r;
+    reconstructor.Reconstruct(images, &r);
+    const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth, predicted);
+    std::cout << ToString(c.method) << ": " << e.BriefReport();
+    EXPECT_GE(e.completeness, c.min_completeness) << ToString(c.method);
+    EXPECT_EQ(e.gross_outliers, 0) << ToString(c.method);
+    EXPECT_LE(e.rms_over_predicted, 2.5) << ToString(c.method);
+  }
+  ReconstructOptions ftp;
+  ftp.phase_method = PhaseMethod::kFtpOrthogonal;
+  EXPECT_THROW_MSG(Reconstructor(scene.calibration, all, ftp),
+                   InvalidArgumentError,
+                   "not in scan reconstruction");
+  ReconstructOptions two;
+  two.phase_method = PhaseMethod::kTwoPlusOne;
+  const std::vector<PatternSpec> no_flats(all.begin(), all.begin() + 5);
+  EXPECT_THROW_MSG(Reconstructor(scene.calibration, no_flats, two),
+                   InvalidArgumentError,
+                   "needs the fringes' mean level");
+}
+
 TEST(ReconstructTest, SixteenBitScanIsNotReducedToEightBits) {
   Scene scene = SmallScene("plane", 320, 0.0);
   scene.sensor.bit_depth = 16;

@@ -127,7 +127,9 @@ bool SinusoidGroup::ShiftsKnown() const {
   return std::all_of(shifts.begin(), shifts.end(), [](double s) { return std::isfinite(s); });
 }
 
-ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method) {
+ScanPlan PlanScan(std::span<const PatternSpec> patterns,
+                  UnwrapMethod method,
+                  int min_group_images) {
   ScanPlan plan;
   for (size_t i = 0; i < patterns.size(); ++i) {
     const PatternSpec& p = patterns[i];
@@ -184,9 +186,11 @@ ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method) {
     }
   }
   for (const SinusoidGroup& g : plan.sinusoids) {
-    FRINGE_CHECK_GE(g.images.size(), 3u)
+    FRINGE_CHECK_GE(static_cast<int>(g.images.size()), min_group_images)
         << "sinusoid " << ToString(g.axis) << " periods=" << g.periods << " (images "
-        << ImageList(g.images) << "): at least 3 phase shifts are needed";
+        << ImageList(g.images) << "): at least " << min_group_images
+        << (min_group_images == 1 ? " image is" : " phase shifts are") << " needed"
+        << (min_group_images >= 3 ? " (or --phase-method ftp / 2+1 for fewer images)" : "");
   }
   for (const GrayGroup& g : plan.grays) {
     for (int b = 0; b < g.bits; ++b) {

@@ -73,6 +73,10 @@ struct ScanPlan {
 /// sinusoid of at most 1 period or a Gray code of >= 6 bits for temporal unwrapping"), when a
 /// sinusoid group has fewer than 3 shifts (naming the images), when a Gray code lacks a bit,
 /// or when `method` asks for what the patterns do not have.
-ScanPlan PlanScan(std::span<const PatternSpec> patterns, UnwrapMethod method = UnwrapMethod::kAuto);
+/// `min_group_images`: fewest images a sinusoid group may have (3 for phase shifting; 1 for
+/// Fourier-transform profilometry, 2 for the 2+1 method).
+ScanPlan PlanScan(std::span<const PatternSpec> patterns,
+                  UnwrapMethod method = UnwrapMethod::kAuto,
+                  int min_group_images = 3);
 
 }  // namespace fringe
