@@ -73,28 +73,6 @@ struct PatternFlags {
   }
 };
 
-// "a,b,c" -> numbers (any sign); InvalidArgumentError naming the flag otherwise.
-std::vector<double> ParseNumberList(const std::string& text, const std::string& flag) {
-  std::vector<double> values;
-  std::stringstream stream(text);
-  std::string item;
-  while (std::getline(stream, item, ',')) {
-    size_t used = 0;
-    double value = 0.0;
-    try {
-      value = std::stod(item, &used);
-    } catch (const std::exception&) {
-      used = 0;
-    }
-    if (used == 0 || used != item.size() || !std::isfinite(value)) {
-      FRINGE_THROW(fringe::InvalidArgumentError)
-          << flag << ": \"" << item << "\" is not a number (in \"" << text << "\")";
-    }
-    values.push_back(value);
-  }
-  return values;
-}
-
 void Print(const nlohmann::json& report, bool json) {
   if (json) {
     std::cout << report.dump(2) << "\n";
@@ -331,9 +309,9 @@ int main(int argc, char** argv) {
       }
       simulate_job.set = simulate_flags.ToOptions();
       if (!velocity.empty())
-        simulate_job.velocity_mm_per_frame = ParseNumberList(velocity, "--velocity");
+        simulate_job.velocity_mm_per_frame = fringe::ParseNumberList(velocity, "--velocity");
       if (!shift_errors.empty()) {
-        simulate_job.shift_errors_rad = ParseNumberList(shift_errors, "--shift-errors");
+        simulate_job.shift_errors_rad = fringe::ParseNumberList(shift_errors, "--shift-errors");
       }
       simulate_job.output = simulate_out;
       Print(fringe::RunSimulateJob(simulate_job, progress), true);

@@ -43,6 +43,17 @@ void Moments(std::span<const Eigen::Vector3d> points,
   *covariance = c / static_cast<double>(points.size());
 }
 
+// Gradient of the radial residual |p - c| - r with respect to (c, r), for d = p - c.
+Eigen::Vector4d RadialJacobian(const Eigen::Vector3d& d, double distance) {
+  Eigen::Vector4d j;
+  if (distance > 0.0) {
+    j << -d / distance, -1.0;
+  } else {
+    j << 0.0, 0.0, 0.0, -1.0;
+  }
+  return j;
+}
+
 // Sum of squared radial residuals of normalised points q for centre c and radius r.
 double SphereCost(std::span<const Eigen::Vector3d> q, const Eigen::Vector3d& c, double r) {
   double cost = 0.0;
@@ -101,12 +112,7 @@ SphereFit FitSphere(std::span<const Eigen::Vector3d> points) {
     for (const Eigen::Vector3d& p : q) {
       const Eigen::Vector3d d = p - c;
       const double distance = d.norm();
-      Eigen::Vector4d j;
-      if (distance > 0.0) {
-        j << -d / distance, -1.0;
-      } else {
-        j << 0.0, 0.0, 0.0, -1.0;
-      }
+      const Eigen::Vector4d j = RadialJacobian(d, distance);
       jtj.noalias() += j * j.transpose();
       jte += j * (distance - r);
     }
@@ -159,12 +165,7 @@ SphereFit FitSphere(std::span<const Eigen::Vector3d> points) {
   for (const Eigen::Vector3d& p : points) {
     const Eigen::Vector3d d = p - mean - c_mm;
     const double distance = d.norm();
-    Eigen::Vector4d j;
-    if (distance > 0.0) {
-      j << -d / distance, -1.0;
-    } else {
-      j << 0.0, 0.0, 0.0, -1.0;
-    }
+    const Eigen::Vector4d j = RadialJacobian(d, distance);
     const double e = distance - fit.radius;
     jtj.noalias() += j * j.transpose();
     meat.noalias() += (e * e) * (j * j.transpose());

@@ -46,7 +46,7 @@ std::vector<PatternSpec> MakePatternSet(const PatternSetOptions& options) {
   return patterns;
 }
 
-std::vector<double> ParsePeriodsList(const std::string& text, const std::string& what) {
+std::vector<double> ParseNumberList(const std::string& text, const std::string& what) {
   FRINGE_CHECK(text.empty() || (text.back() != ',' && text.front() != ','))
       << what << ": empty entry in \"" << text << "\"";
   std::vector<double> values;
@@ -60,11 +60,20 @@ std::vector<double> ParsePeriodsList(const std::string& text, const std::string&
     } catch (const std::exception&) {
       used = 0;
     }
-    FRINGE_CHECK(used > 0 && used == item.size() && value > 0.0 && std::isfinite(value))
-        << what << ": \"" << item << "\" is not a positive number (in \"" << text << "\")";
+    FRINGE_CHECK(used > 0 && used == item.size() && std::isfinite(value))
+        << what << ": \"" << item << "\" is not a number (in \"" << text << "\")";
     values.push_back(value);
   }
   FRINGE_CHECK(!values.empty()) << what << ": empty list";
+  return values;
+}
+
+std::vector<double> ParsePeriodsList(const std::string& text, const std::string& what) {
+  const std::vector<double> values = ParseNumberList(text, what);
+  for (double value : values) {
+    FRINGE_CHECK(value > 0.0) << what << ": \"" << value << "\" is not a positive number (in \""
+                              << text << "\")";
+  }
   return values;
 }
 

@@ -32,5 +32,8 @@ std::vector<PatternSpec> MakePatternSet(const PatternSetOptions& options);
 /// Parses a comma-separated list of positive numbers ("1,8,64"); throws InvalidArgumentError
 /// naming `what` on a bad entry.
 std::vector<double> ParsePeriodsList(const std::string& text, const std::string& what);
+/// "a,b,c" -> finite numbers of any sign (e.g. a velocity). Throws InvalidArgumentError
+/// naming `what` for an empty list or entry, or an entry that is not a number.
+std::vector<double> ParseNumberList(const std::string& text, const std::string& what);
 
 }  // namespace fringe

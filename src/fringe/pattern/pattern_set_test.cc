@@ -48,7 +48,9 @@ TEST(PatternSetTest, BadOptionsAndLists) {
   EXPECT_EQ(ParsePeriodsList("0.5,6.5", "--periods"), (std::vector<double>{0.5, 6.5}));
   EXPECT_THROW_MSG(ParsePeriodsList("1,x", "--periods"),
                    InvalidArgumentError,
-                   "--periods: \"x\" is not a positive number");
+                   "--periods: \"x\" is not a number");
+  EXPECT_EQ(ParseNumberList("0.1,-2,0", "--velocity"), (std::vector<double>{0.1, -2, 0}));
+  EXPECT_THROW_MSG(ParseNumberList("1,,2", "--velocity"), InvalidArgumentError, "not a number");
   EXPECT_THROW_MSG(ParsePeriodsList("1,-2", "--periods"), InvalidArgumentError, "\"-2\"");
   EXPECT_THROW_MSG(ParsePeriodsList("8,", "--periods"), InvalidArgumentError, "empty entry");
   EXPECT_THROW_MSG(ParsePeriodsList("", "--periods"), InvalidArgumentError, "empty list");
