@@ -220,6 +220,11 @@ int main(int argc, char** argv) {
                         "also repair contradicted fringe orders by neighbour majority vote");
   reconstruct->add_flag(
       "--both-axes", both_axes, "triangulate from projector column and row when both are coded");
+  bool no_response = false;
+  reconstruct->add_flag("--no-response-correction",
+                        no_response,
+                        "the patterns were pre-distorted: do not correct the phase for the "
+                        "calibration's projector response");
   reconstruct->add_flag("--ascii", ascii, "write ASCII PLY instead of binary");
   reconstruct->add_flag("--no-normals", no_normals, "leave normals out of the PLY");
 
@@ -327,6 +332,7 @@ int main(int argc, char** argv) {
       reconstruct_job.normals = !no_normals;
       reconstruct_job.options.unwrap = fringe::ParseUnwrapMethod(unwrap_name);
       reconstruct_job.options.phase_method = fringe::ParsePhaseMethod(phase_method);
+      reconstruct_job.options.correct_response = !no_response;
       reconstruct_job.options.spatial.method = fringe::ParseSpatialMethod(spatial_method);
       reconstruct_job.options.repair_fringe_orders = majority_repair;
       reconstruct_job.options.use_both_axes = both_axes;

@@ -3,6 +3,7 @@
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 #include "fringe/io/scan.h"
+#include "fringe/phase/gamma.h"
 #include "fringe/phase/noise_estimate.h"
 #include "fringe/pipeline/decode_pass.h"
 
@@ -308,7 +309,9 @@ Reconstructor::Reconstructor(const Calibration& calibration,
                                         [&](int g) { return plan_.sinusoids[g].ShiftsKnown(); });
   const bool least_squares = options_.phase_method == PhaseMethod::kAuto ||
                              options_.phase_method == PhaseMethod::kLeastSquares;
-  if (options_.single_pass && least_squares && known_shifts &&
+  // A calibrated projector response is corrected per group after the fit (stage by stage).
+  const bool response = calibration_.projector_response.has_value() && options_.correct_response;
+  if (options_.single_pass && least_squares && known_shifts && !response &&
       primary.method == UnwrapMethod::kHierarchical &&
       !(options_.use_both_axes && plan_.axes.size() > 1)) {
     const cv::Size size(calibration_.camera.width, calibration_.camera.height);
@@ -438,6 +441,15 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
         group_shifts.push_back(0.0);
       }
       RetrievePhase(frames, group_shifts, group_options, &retrieval);
+      if (options_.correct_response && calibration_.projector_response &&
+          retrieval.shifts.size() >= 3 && group_options.method != PhaseMethod::kTwoPlusOne) {
+        // The phase error of the projector's response for these shifts, inverted by table
+        // (phase/gamma.h): the calibration's "projector": {"response": ...}.
+        const PhaseCorrectionLut lut(*calibration_.projector_response, retrieval.shifts);
+        CorrectPhase(lut, &retrieval.phase);
+        retrieval.message +=
+            "; response corrected (peak error " + std::to_string(lut.peak_error_rad()) + " rad)";
+      }
       if (!group.ShiftsKnown() && group_options.method != PhaseMethod::kLeastSquares) {
         estimated.emplace_back(group.axis, retrieval.shifts);
       }

@@ -50,6 +50,10 @@ struct ReconstructOptions {
   PhaseMethod phase_method = PhaseMethod::kAuto;
   AiaOptions aia;      ///< for PhaseMethod::kAia (and auto with unknown shifts).
   CarreOptions carre;  ///< for PhaseMethod::kCarre.
+  /// When the calibration has a projector response ("projector": {"response": ...}, from
+  /// `fringe calibrate-gamma`), correct each group's phase for its harmonic error (for
+  /// patterns projected without pre-distortion). false: patterns were pre-distorted.
+  bool correct_response = true;
   HierarchicalOptions hierarchical;
   /// min_contrast is a floor in 8-bit grey levels (scaled for 16-bit); the contrast used is
   /// at least 2.5 σ_I.

@@ -216,6 +216,37 @@ TEST(ReconstructTest, FourierAndTwoPlusOneReconstructWithAMarker) {
                    "needs the fringes' mean level");
 }
 
+// DESIGN §4 harmonic law end to end: a projector of gamma 2.2 costs a 3-step scan 0.29 rad
+// of phase (the unwrapping then fails wholesale); with the response in the calibration the
+// pipeline corrects it back to the noise law. 1.7× leaves room for the correction's noise
+// gain where the distorted fringe is flat (docs/phase.md: about 1.5× here).
+TEST(ReconstructTest, CalibratedProjectorResponseIsCorrected) {
+  Scene scene = SmallScene("plane", 640, 1.0);
+  scene.projector.gamma = 2.2;
+  PatternSetOptions set;
+  set.periods = {1, 16};
+  set.steps = 3;
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+  Calibration calibration = scene.calibration;
+  const Reconstructor plain(calibration, patterns);
+  const cv::Mat_<float> predicted =
+      PredictRangeSigma(plain, sim.truth.xyz, sim.truth.modulation, sim.truth.noise_sigma_dn);
+  Reconstruction r;
+  plain.Reconstruct(sim.images, &r);
+  const EvaluationReport uncorrected = Evaluate(r.xyz, r.valid, sim.truth, predicted);
+  calibration.projector_response = ProjectorResponse{2.2, {}};
+  const Reconstructor corrected_reconstructor(calibration, patterns);
+  corrected_reconstructor.Reconstruct(sim.images, &r);
+  const EvaluationReport corrected = Evaluate(r.xyz, r.valid, sim.truth, predicted);
+  std::cout << "uncorrected: " << uncorrected.BriefReport()
+            << "corrected: " << corrected.BriefReport();
+  EXPECT_GT(uncorrected.rms_over_predicted, 10.0);
+  EXPECT_LE(corrected.rms_over_predicted, 1.7);
+  EXPECT_GE(corrected.completeness, 0.99);
+  EXPECT_NE(r.phase_messages[0].find("response corrected"), std::string::npos);
+}
+
 TEST(ReconstructTest, SixteenBitScanIsNotReducedToEightBits) {
   Scene scene = SmallScene("plane", 320, 0.0);
   scene.sensor.bit_depth = 16;
