@@ -176,7 +176,7 @@ int main(int argc, char** argv) {
       ->add_option("--phase-method",
                    phase_method,
                    "phase retrieval: auto, least-squares, 3-step, 4-step, hariharan-5, 7-step, "
-                   "carre, aia, ratio-3, 2+1, ftp (see docs/phase.md)")
+                   "carre, aia, ratio-3, 2+1, ftp, ftp-orthogonal (see docs/phase.md)")
       ->capture_default_str();
   std::string spatial_method = "reliability";
   reconstruct

@@ -267,13 +267,30 @@ Reconstructor::Reconstructor(const Calibration& calibration,
   std::string why;
   FRINGE_CHECK(options_.IsValid(&why)) << "reconstruction options: " << why;
   FRINGE_CHECK(calibration_.IsValid(&why)) << "calibration: " << why;
-  FRINGE_CHECK(options_.phase_method != PhaseMethod::kFtpOrthogonal)
-      << "phase method ftp-orthogonal pairs an x- and a y-fringe image of one frequency: "
-         "available in the library (phase/fourier.h), not in scan reconstruction";
-  const int min_group_images = options_.phase_method == PhaseMethod::kFtp          ? 1
+  const bool one_image = options_.phase_method == PhaseMethod::kFtp ||
+                         options_.phase_method == PhaseMethod::kFtpOrthogonal;
+  const int min_group_images = one_image                                           ? 1
                                : options_.phase_method == PhaseMethod::kTwoPlusOne ? 2
                                                                                    : 3;
   plan_ = PlanScan(patterns_, options_.unwrap, min_group_images);
+  if (options_.phase_method == PhaseMethod::kFtpOrthogonal) {
+    // Each one-image group is paired with the other axis's image of the same frequency.
+    orthogonal_partner_.assign(plan_.sinusoids.size(), -1);
+    for (size_t g = 0; g < plan_.sinusoids.size(); ++g) {
+      for (size_t h = 0; h < plan_.sinusoids.size(); ++h) {
+        const SinusoidGroup& a = plan_.sinusoids[g];
+        const SinusoidGroup& b = plan_.sinusoids[h];
+        if (a.axis != b.axis && std::abs(a.periods - b.periods) <= 1e-9 * a.periods &&
+            a.images.size() == 1 && b.images.size() == 1) {
+          orthogonal_partner_[g] = b.images[0];
+        }
+      }
+      FRINGE_CHECK(orthogonal_partner_[g] >= 0)
+          << "phase method ftp-orthogonal: sinusoid " << ToString(plan_.sinusoids[g].axis)
+          << " periods=" << plan_.sinusoids[g].periods
+          << " needs exactly one image and one image of the same frequency along the other axis";
+    }
+  }
   if (options_.phase_method == PhaseMethod::kTwoPlusOne) {
     for (size_t i = 0; i < patterns_.size(); ++i) {
       if (patterns_[i].kind == PatternKind::kFlat && std::abs(patterns_[i].level - 0.5) < 1e-9) {
@@ -425,6 +442,9 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
       }
       retrieval.phase = std::move(out->groups[g]);  // reuse the buffers
       std::vector<cv::Mat> frames = Gather(images, group.images);
+      if (group_options.method == PhaseMethod::kFtpOrthogonal) {
+        frames.push_back(images[orthogonal_partner_[g]]);  // fringes at a right angle
+      }
       if (group_options.method == PhaseMethod::kTwoPlusOne) {
         // The flat frame last, at the fringes' mean level: the 0.5 flat, else (white +
         // black)/2 in float (the fringes converted with it, so the types match).

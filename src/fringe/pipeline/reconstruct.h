@@ -189,6 +189,8 @@ class Reconstructor {
   std::unique_ptr<Triangulator> triangulator_;
   std::unique_ptr<TelecentricTriangulator> telecentric_;  ///< projector_lens kTelecentric.
   int mean_flat_image_ = -1;  ///< 2+1: a flat image at level 0.5, or -1.
+  /// ftp-orthogonal: per sinusoid group, the image of the other axis paired with it.
+  std::vector<int> orthogonal_partner_;
   /// Single-pass decoders for 8- and 16-bit images (hierarchical primary axis only).
   std::unique_ptr<DecodePass> decode_8bit_, decode_16bit_;
 };

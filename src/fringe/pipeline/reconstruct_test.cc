@@ -205,9 +205,9 @@ TEST(ReconstructTest, FourierAndTwoPlusOneReconstructWithAMarker) {
   }
   ReconstructOptions ftp;
   ftp.phase_method = PhaseMethod::kFtpOrthogonal;
-  EXPECT_THROW_MSG(Reconstructor(scene.calibration, all, ftp),
+  EXPECT_THROW_MSG(Reconstructor(scene.calibration, std::vector<PatternSpec>{all[0], all[4]}, ftp),
                    InvalidArgumentError,
-                   "not in scan reconstruction");
+                   "needs exactly one image and one image of the same frequency along the other");
   ReconstructOptions two;
   two.phase_method = PhaseMethod::kTwoPlusOne;
   const std::vector<PatternSpec> no_flats(all.begin(), all.begin() + 5);
@@ -245,6 +245,26 @@ TEST(ReconstructTest, CalibratedProjectorResponseIsCorrected) {
   EXPECT_LE(corrected.rms_over_predicted, 1.7);
   EXPECT_GE(corrected.completeness, 0.99);
   EXPECT_NE(r.phase_messages[0].find("response corrected"), std::string::npos);
+}
+
+// Orthogonal FTP: an x-fringe and a y-fringe image of the same frequency (plus the marker)
+// decode the column; the y image removes the DC term (docs/phase.md).
+TEST(ReconstructTest, OrthogonalFourierReconstructs) {
+  const Scene scene = SmallScene("plane", 640, 1.0);
+  const std::vector<PatternSpec> patterns = {PatternSpec::Sinusoid(Axis::kX, 64, 0.0),
+                                             PatternSpec::Sinusoid(Axis::kY, 64, 0.0),
+                                             PatternSpec::Marker(Axis::kX, 640)};
+  const Simulation sim = Simulate(scene, patterns);
+  ReconstructOptions options;
+  options.phase_method = PhaseMethod::kFtpOrthogonal;
+  const Reconstructor reconstructor(scene.calibration, patterns, options);
+  Reconstruction r;
+  reconstructor.Reconstruct(sim.images, &r);
+  const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth);
+  std::cout << "ftp-orthogonal: " << e.BriefReport();
+  EXPECT_GE(e.completeness, 0.9);
+  EXPECT_EQ(e.gross_outliers, 0);
+  EXPECT_LE(e.rms_mm, 0.1);  // the 4-step bound here is 0.02 mm; FTP's filter costs ~1.5-2x
 }
 
 TEST(ReconstructTest, SixteenBitScanIsNotReducedToEightBits) {
