@@ -516,36 +516,17 @@ bool MakeExtendedScene(const std::string& name, Scene* scene) {
     return true;
   }
   if (name == "half-sphere-collimated") {
-    // The same camera and object, lit by a grating behind a collimator: a telecentric
-    // projector (8.53 px/mm, 120 × 90 mm field) whose light arrives at atan(30/200) = 8.5°
-    // from the optical axis, from the +x side.
-    scene->calibration = AimedCalibration(512,
-                                          512,
-                                          973.0,
-                                          {},
-                                          1024,
-                                          768,
-                                          1400.0,
-                                          {},
-                                          Eigen::Vector3d(30.0, 0.0, 0.0),
-                                          Eigen::Vector3d(0.0, 0.0, 200.0));
+    // The same camera, object and light levels, lit by a grating behind a collimator: a
+    // telecentric projector (8.53 px/mm, 120 × 90 mm field) whose light arrives at
+    // atan(30/200) = 8.5° from the optical axis, from the +x side.
+    MakeExtendedScene("half-sphere", scene);
     scene->calibration.projector_lens = ProjectorLens::kTelecentric;
     const double m = 1024.0 / 120.0;
     scene->calibration.projector.K << m, 0.0, 511.5, 0.0, m, 383.5, 0.0, 0.0, 1.0;
     // Origin of the projector frame on its axis at 200 mm depth: X_p = R·(X − C).
     const Eigen::Vector3d c(0.0, 0.0, 200.0);
     scene->calibration.T = -scene->calibration.R * c;
-    scene->projector.sampling = PatternSampling::kPixelGrid;
-    scene->projector.pattern_bits = 16;
-    scene->projector.blur_px = 0.5;
-    scene->camera.integrate_pixel_area = false;
-    scene->sensor.bit_depth = 16;
-    scene->sensor.noise_sigma_dn = 0.0;
-    scene->illumination.projector_dn = 40000.0;
-    scene->illumination.ambient_dn = 2000.0;
-    scene->illumination.black_level = 0.0;
-    scene->objects.push_back(MakePlane("plane", Eigen::Vector3d(0.0, 0.0, 200.0), toward_camera));
-    scene->objects.push_back(MakeSphere("half_sphere", Eigen::Vector3d(0.0, 0.0, 200.0), 4.0));
+    scene->illumination.inverse_square_falloff = true;  // the default (half-sphere turns it off)
     return true;
   }
   if (name == "vdi-sphere" || name == "vdi-ball-bar" || name == "vdi-plate") {
