@@ -16,23 +16,11 @@ namespace {
 
 Calibration TestRig() { return WithCameraWidth(MakeBuiltInScene("sphere"), 640).calibration; }
 
-BoardCaptureSet RenderSet(const Calibration& rig, const BoardCaptureOptions& o) {
-  BoardCaptureSet set;
-  set.board = o.board;
-  set.projector_width = rig.projector.width;
-  set.projector_height = rig.projector.height;
-  const auto poses = MakeBoardPoses(rig, o);
-  for (size_t i = 0; i < poses.size(); ++i) {
-    set.poses.push_back(RenderBoardCapture(rig, poses[i], o, static_cast<int>(i)));
-  }
-  return set;
-}
-
 const BoardCaptureSet& TwelvePoses() {
   static const BoardCaptureSet set = [] {
     BoardCaptureOptions o;
     o.poses = 12;
-    return RenderSet(TestRig(), o);
+    return RenderBoardCaptureSet(TestRig(), o);
   }();
   return set;
 }
@@ -105,7 +93,7 @@ TEST(CalibrationAccuracyTest, CircleGridCalibrates) {
   o.board.pitch_mm = 14;
   o.board.margin_mm = 10;
   o.poses = 8;
-  const SystemCalibration r = CalibrateSystem(RenderSet(truth, o));
+  const SystemCalibration r = CalibrateSystem(RenderBoardCaptureSet(truth, o));
   std::printf("%s", r.report.BriefReport().c_str());
   ASSERT_TRUE(r.usable);
   EXPECT_NE(r.report.verdict, "bad");
@@ -121,7 +109,7 @@ TEST(CalibrationAccuracyTest, ParallelBoardsAreDegenerate) {
   BoardCaptureOptions o;
   o.poses = 3;
   o.max_tilt_deg = 2.0;  // every board nearly fronto-parallel
-  const SystemCalibration r = CalibrateSystem(RenderSet(rig, o));
+  const SystemCalibration r = CalibrateSystem(RenderBoardCaptureSet(rig, o));
   EXPECT_EQ(r.report.verdict, "bad");
   bool found = false;
   for (const auto& reason : r.report.reasons) {

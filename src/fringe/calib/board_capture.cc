@@ -344,6 +344,24 @@ BoardCapture RenderBoardCapture(const Calibration& calibration,
       calibration, pose, options, pose_index, CornerRays(calibration.camera));
 }
 
+BoardCaptureSet RenderBoardCaptureSet(const Calibration& calibration,
+                                      const BoardCaptureOptions& options) {
+  std::string why;
+  FRINGE_CHECK(options.IsValid(&why)) << "board capture options: " << why;
+  FRINGE_CHECK(calibration.IsValid(&why)) << "calibration: " << why;
+  BoardCaptureSet set;
+  set.board = options.board;
+  set.projector_width = calibration.projector.width;
+  set.projector_height = calibration.projector.height;
+  const std::vector<BoardPose> poses = MakeBoardPoses(calibration, options);
+  const auto rays = CornerRays(calibration.camera);
+  for (size_t i = 0; i < poses.size(); ++i) {
+    set.poses.push_back(
+        RenderBoardCaptureWithRays(calibration, poses[i], options, static_cast<int>(i), rays));
+  }
+  return set;
+}
+
 void WriteBoardPoses(const std::vector<BoardPose>& poses, const fs::path& path) {
   nlohmann::ordered_json out;
   out["format"] = "fringe-board-poses/1";

@@ -94,6 +94,11 @@ BoardCapture RenderBoardCapture(const Calibration& calibration,
                                 const BoardCaptureOptions& options,
                                 int pose_index);
 
+/// The options.poses poses of MakeBoardPoses rendered in memory, as LoadBoardCaptures would
+/// return them from the folder SimulateBoardCaptures writes (the camera rays traced once).
+BoardCaptureSet RenderBoardCaptureSet(const Calibration& calibration,
+                                      const BoardCaptureOptions& options);
+
 /// Renders options.poses poses and writes the folder (layout above), with the true
 /// calibration and poses beside it. Creates the folder; IoError when a file cannot be written.
 void SimulateBoardCaptures(const Calibration& calibration,

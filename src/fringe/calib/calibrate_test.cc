@@ -19,24 +19,12 @@ namespace {
 // accuracy against truth is measured at 640 px in tests/calib/calibration_accuracy_test.cc).
 Calibration TestRig() { return WithCameraWidth(MakeBuiltInScene("sphere"), 320).calibration; }
 
-BoardCaptureSet RenderSet(const Calibration& rig, const BoardCaptureOptions& o) {
-  BoardCaptureSet set;
-  set.board = o.board;
-  set.projector_width = rig.projector.width;
-  set.projector_height = rig.projector.height;
-  const auto poses = MakeBoardPoses(rig, o);
-  for (size_t i = 0; i < poses.size(); ++i) {
-    set.poses.push_back(RenderBoardCapture(rig, poses[i], o, static_cast<int>(i)));
-  }
-  return set;
-}
-
 // Rendered once for the whole suite.
 const BoardCaptureSet& SixPoses() {
   static const BoardCaptureSet set = [] {
     BoardCaptureOptions o;
     o.poses = 6;
-    return RenderSet(TestRig(), o);
+    return RenderBoardCaptureSet(TestRig(), o);
   }();
   return set;
 }

@@ -200,11 +200,10 @@ ordered_json ResponseToJson(const ProjectorResponse& response) {
 
 }  // namespace
 
-Calibration CalibrationFromJson(const nlohmann::json& root, const std::string& context) {
-  const std::string top = context;
-  const std::string name = context.ends_with(':') ? context.substr(0, context.size() - 1) : context;
-  ExpectObject(root, name);
+namespace {
 
+// The header every fringe-calibration/1 object shares: "format" and "units" (mm).
+void CheckFormatAndUnits(const nlohmann::json& root, const std::string& top) {
   const std::string format = AsString(Require(root, "format", top), KeyName(top, "format"));
   if (!IsSupportedFormat(format, kFormat)) {
     FRINGE_THROW(FormatError) << KeyName(top, "format") << ": expected \"" << kFormat
@@ -215,6 +214,16 @@ Calibration CalibrationFromJson(const nlohmann::json& root, const std::string& c
     FRINGE_THROW(FormatError) << KeyName(top, "units") << ": unsupported units \"" << units
                               << "\" (expected \"mm\": lengths are millimetres)";
   }
+}
+
+}  // namespace
+
+Calibration CalibrationFromJson(const nlohmann::json& root, const std::string& context) {
+  const std::string top = context;
+  const std::string name = context.ends_with(':') ? context.substr(0, context.size() - 1) : context;
+  ExpectObject(root, name);
+
+  CheckFormatAndUnits(root, top);
   ProjectorLens lens = ProjectorLens::kPinhole;
   if (const json* model = Find(root, "model")) {
     const std::string model_name = AsString(*model, KeyName(top, "model"));
@@ -282,16 +291,7 @@ ReferencePlaneGeometry ReferencePlaneFromJson(const nlohmann::json& root,
   const std::string top = context;
   const std::string name = context.ends_with(':') ? context.substr(0, context.size() - 1) : context;
   ExpectObject(root, name);
-  const std::string format = AsString(Require(root, "format", top), KeyName(top, "format"));
-  if (!IsSupportedFormat(format, kFormat)) {
-    FRINGE_THROW(FormatError) << KeyName(top, "format") << ": expected \"" << kFormat
-                              << "\" (got \"" << format << "\")";
-  }
-  const std::string units = AsString(Require(root, "units", top), KeyName(top, "units"));
-  if (units != "mm") {
-    FRINGE_THROW(FormatError) << KeyName(top, "units") << ": unsupported units \"" << units
-                              << "\" (expected \"mm\")";
-  }
+  CheckFormatAndUnits(root, top);
   const std::string model = AsString(Require(root, "model", top), KeyName(top, "model"));
   if (model != "reference-plane") {
     FRINGE_THROW(FormatError) << KeyName(top, "model") << ": expected \"reference-plane\" (got \""
