@@ -17,6 +17,7 @@ namespace fringe {
 namespace {
 
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
+constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 /// Samples along each pixel's epipolar curve that locate the usable part of it.
 constexpr int kDomainSamples = 16;
@@ -650,7 +651,9 @@ void Triangulator::Precompute() {
   table_.assign(plane_size * planes_, kNaNf);
   std::vector<std::vector<NewtonPixel>> newton_by_row(height_);
   std::vector<long> fast_by_row(height_, 0), unusable_by_row(height_, 0);
-  std::vector<double> max_error_by_row(height_, 0.0);
+  // Largest checked error of the fast path per row, with and without the Newton step: a row
+  // whose fast pixels all meet the tolerance without the step skips it at run time.
+  std::vector<double> max_error_by_row(height_, 0.0), max_plain_error_by_row(height_, 0.0);
 
   const double cfx = cam.K(0, 0), cfy = cam.K(1, 1), cs = cam.K(0, 1);
   const double ccx = cam.K(0, 2), ccy = cam.K(1, 2);
@@ -779,7 +782,7 @@ void Triangulator::Precompute() {
           // 7. Check |u_d(result) - u| at the nodes and midway between them (where the
           // interpolation error peaks), with the float coefficients exactly as the run-time
           // kernel evaluates them.
-          double max_error = 0.0;
+          double max_error = 0.0, max_plain_error = 0.0;
           for (int j = 0; j < degree && fit_ok; ++j) {
             for (int q = (j == 0 ? 0 : 1); q <= 2; ++q) {
               const double t = nodes_t[j] + (nodes_t[j + 1] - nodes_t[j]) * q / 2.0;
@@ -787,15 +790,28 @@ void Triangulator::Precompute() {
               const double s = s_of(sm.f);
               double p = coeff[degree];
               for (int i = degree - 1; i >= 0; --i) p = p * s + static_cast<double>(coeff[i]);
-              // t of the fast path's depth, exactly as the kernel computes it.
-              const double z = FastDepthDispatch(step_model, k, sm.f, p, ac, ao, az);
-              const double t_result = (z * ac + k.tc) / (z * az + k.tz);
-              const double error = std::abs(t_result - t) * sm.df_dt;
+              // t of the fast path's depth, exactly as the kernel computes it (with the
+              // step when allowed, and without it).
+              auto error_of = [&](StepModel model) {
+                const double z = FastDepthDispatch(model, k, sm.f, p, ac, ao, az);
+                const double t_result = (z * ac + k.tc) / (z * az + k.tz);
+                return std::abs(t_result - t) * sm.df_dt;
+              };
+              const double error = error_of(step_model);
+              const double plain_error =
+                  step_model == StepModel::kNone ? error : error_of(StepModel::kNone);
               if (!(sm.df_dt > 0) || !(error <= options_.tolerance_px)) fit_ok = false;
               max_error = std::max(max_error, error);
+              // NaN (a failed plain solve) must count as a miss: max keeps the NaN out.
+              max_plain_error = plain_error <= max_plain_error
+                                    ? max_plain_error
+                                    : (std::isnan(plain_error) ? kInf : plain_error);
             }
           }
-          if (fit_ok) max_error_by_row[y] = std::max(max_error_by_row[y], max_error);
+          if (fit_ok) {
+            max_error_by_row[y] = std::max(max_error_by_row[y], max_error);
+            max_plain_error_by_row[y] = std::max(max_plain_error_by_row[y], max_plain_error);
+          }
         }
         if (fit_ok) {
           for (int i = 0; i <= degree; ++i) plane(kCoeff0 + i) = coeff[i];
@@ -811,6 +827,7 @@ void Triangulator::Precompute() {
 
   newton_row_start_.assign(height_ + 1, 0);
   newton_.clear();
+  row_steps_.assign(height_, 0);
   summary_ = TriangulatorSummary{};
   summary_.pixels = static_cast<long>(plane_size);
   for (int y = 0; y < height_; ++y) {
@@ -818,7 +835,12 @@ void Triangulator::Precompute() {
     newton_.insert(newton_.end(), newton_by_row[y].begin(), newton_by_row[y].end());
     summary_.polynomial_pixels += fast_by_row[y];
     summary_.unusable_pixels += unusable_by_row[y];
-    summary_.max_fit_error_px = std::max(summary_.max_fit_error_px, max_error_by_row[y]);
+    const bool step =
+        step_model != StepModel::kNone && !(max_plain_error_by_row[y] <= options_.tolerance_px);
+    row_steps_[y] = step ? 1 : 0;
+    summary_.step_rows += step ? 1 : 0;
+    summary_.max_fit_error_px =
+        std::max(summary_.max_fit_error_px, step ? max_error_by_row[y] : max_plain_error_by_row[y]);
   }
   newton_row_start_[height_] = static_cast<int>(newton_.size());
   summary_.newton_pixels = static_cast<long>(newton_.size());
@@ -865,76 +887,132 @@ void Triangulator::TriangulateRows(const cv::Mat_<float>& projector_coord,
   });
 }
 
+/// What every run-time call needs once: the projector model and the row kernels.
+struct Triangulator::RunContext {
+  internal::Distortion proj_dist;
+  SolveConstants k;  // points to proj_dist
+  RowKernelFn step_kernel, plain_kernel;
+  double ray_dx;
+
+  explicit RunContext(const Triangulator& t)
+      : proj_dist(t.calibration_.projector.dist),
+        k(t.calibration_, t.coordinate_ == ProjectorCoordinate::kColumn, proj_dist, t.options_) {
+    const StepModel step_model =
+        t.options_.newton_step ? ModelOf(t.calibration_.projector) : StepModel::kNone;
+    step_kernel = KernelFor(t.options_.polynomial_degree, step_model);
+    plain_kernel = KernelFor(t.options_.polynomial_degree, StepModel::kNone);
+    ray_dx = 1.0 / t.calibration_.camera.K(0, 0);
+  }
+  RunContext(const RunContext&) = delete;
+  RunContext& operator=(const RunContext&) = delete;
+};
+
+void Triangulator::TriangulateSpan(
+    const RunContext& context, int y, int x0, int x1, const TriangulationRow& row) const {
+  const PinholeModel& cam = calibration_.camera;
+  const SolveConstants& k = context.k;
+  const size_t plane_size = static_cast<size_t>(width_) * height_;
+  const size_t offset = static_cast<size_t>(y) * width_ + x0;
+  RowArgs args{};
+  args.width = x1 - x0;
+  args.ray_dx = context.ray_dx;
+  args.in = row.coord;
+  args.valid_in = row.valid_in;
+  args.ray_x = table_.data() + kRayX * plane_size + offset;
+  args.ray_y = table_.data() + kRayY * plane_size + offset;
+  args.mid = table_.data() + kMid * plane_size + offset;
+  args.inv_half = table_.data() + kInvHalf * plane_size + offset;
+  for (int i = 0; i <= options_.polynomial_degree; ++i) {
+    args.coeff[i] = table_.data() + (kCoeff0 + i) * plane_size + offset;
+  }
+  args.out = row.xyz;
+  args.valid_out = row.valid_out;
+  args.ray_y_linear = (y - cam.K(1, 2)) / cam.K(1, 1);
+  // The linear ray model of column x0 (the kernel counts columns from the span's start).
+  args.ray_x0 = (-cam.K(0, 2) - cam.K(0, 1) * args.ray_y_linear) / cam.K(0, 0) + x0 * args.ray_dx;
+  (row_steps_[y] != 0 ? context.step_kernel : context.plain_kernel)(k, args);
+
+  // Pixels whose fast path missed the tolerance: bracketed Newton on the full model.
+  const auto first = newton_.begin() + newton_row_start_[y];
+  const auto last = newton_.begin() + newton_row_start_[y + 1];
+  const auto from =
+      std::lower_bound(first, last, x0, [](const NewtonPixel& p, int x) { return p.x < x; });
+  const bool column = coordinate_ == ProjectorCoordinate::kColumn;
+  for (auto it = from; it != last && it->x < x1; ++it) {
+    const NewtonPixel& np = *it;
+    const int x = np.x - x0;  // position in the span
+    const double u = args.in[x];
+    const double s = (u - static_cast<double>(args.mid[x])) * static_cast<double>(args.inv_half[x]);
+    bool ok = std::abs(s) <= 1.0 && (args.valid_in == nullptr || args.valid_in[x] != 0);
+    double z = kNaN;
+    const double rx = x * args.ray_dx + args.ray_x0 + static_cast<double>(args.ray_x[x]);
+    const double ry = args.ray_y_linear + static_cast<double>(args.ray_y[x]);
+    if (ok) {
+      const EpipolarCurve curve(
+          context.proj_dist, calibration_.projector, column, np.alpha, np.beta);
+      auto h = [&](double t) {
+        const EpipolarCurve::Sample sm = curve.Eval(t);
+        return std::make_pair(sm.f - u, sm.df_dt);
+      };
+      const double ha = h(np.t_lo).first, hb = h(np.t_hi).first;
+      double t;
+      if ((ha < 0) != (hb < 0)) {
+        t = SolveBracketed(h, np.t_lo, np.t_hi, kNewtonTolerancePx);
+      } else {
+        t = std::abs(ha) < std::abs(hb) ? np.t_lo : np.t_hi;  // u at the domain edge
+      }
+      const double ac = k.rc[0] * rx + k.rc[1] * ry + k.rc[2];
+      const double az = k.rz[0] * rx + k.rz[1] * ry + k.rz[2];
+      z = (k.tc - t * k.tz) / (t * az - ac);
+      ok = z >= k.min_depth && z <= k.max_depth;
+    }
+    const double zz = ok ? z : kNaN;
+    args.out[3 * x + 0] = static_cast<float>(zz * rx);
+    args.out[3 * x + 1] = static_cast<float>(zz * ry);
+    args.out[3 * x + 2] = static_cast<float>(zz);
+    if (args.valid_out != nullptr) args.valid_out[x] = ok ? 1 : 0;
+  }
+}
+
 void Triangulator::TriangulateRows(int row_begin,
                                    int row_end,
                                    const std::function<TriangulationRow(int y)>& rows) const {
-  const PinholeModel& cam = calibration_.camera;
-  const PinholeModel& proj = calibration_.projector;
-  const bool column = coordinate_ == ProjectorCoordinate::kColumn;
-  const internal::Distortion proj_dist(proj.dist);
-  const SolveConstants k(calibration_, column, proj_dist, options_);
-  const StepModel step_model = options_.newton_step ? ModelOf(proj) : StepModel::kNone;
-  const size_t plane_size = static_cast<size_t>(width_) * height_;
-  const int degree = options_.polynomial_degree;
-  const RowKernelFn kernel = KernelFor(degree, step_model);
+  const RunContext context(*this);
+  for (int y = row_begin; y < row_end; ++y) TriangulateSpan(context, y, 0, width_, rows(y));
+}
 
-  RowArgs args{};
-  args.width = width_;
-  args.ray_dx = 1.0 / cam.K(0, 0);
-  for (int y = row_begin; y < row_end; ++y) {
-    const size_t offset = static_cast<size_t>(y) * width_;
-    const TriangulationRow row = rows(y);
-    args.in = row.coord;
-    args.valid_in = row.valid_in;
-    args.ray_x = table_.data() + kRayX * plane_size + offset;
-    args.ray_y = table_.data() + kRayY * plane_size + offset;
-    args.mid = table_.data() + kMid * plane_size + offset;
-    args.inv_half = table_.data() + kInvHalf * plane_size + offset;
-    for (int i = 0; i <= degree; ++i) {
-      args.coeff[i] = table_.data() + (kCoeff0 + i) * plane_size + offset;
-    }
-    args.out = row.xyz;
-    args.valid_out = row.valid_out;
-    args.ray_y_linear = (y - cam.K(1, 2)) / cam.K(1, 1);
-    args.ray_x0 = (-cam.K(0, 2) - cam.K(0, 1) * args.ray_y_linear) / cam.K(0, 0);
-    kernel(k, args);
-
-    // Pixels whose fast path missed the tolerance: bracketed Newton on the full model.
-    for (int i = newton_row_start_[y]; i < newton_row_start_[y + 1]; ++i) {
-      const NewtonPixel& np = newton_[i];
-      const int x = np.x;
-      const double u = args.in[x];
-      const double s =
-          (u - static_cast<double>(args.mid[x])) * static_cast<double>(args.inv_half[x]);
-      bool ok = std::abs(s) <= 1.0 && (args.valid_in == nullptr || args.valid_in[x] != 0);
-      double z = kNaN;
-      const double rx = x * args.ray_dx + args.ray_x0 + static_cast<double>(args.ray_x[x]);
-      const double ry = args.ray_y_linear + static_cast<double>(args.ray_y[x]);
-      if (ok) {
-        const EpipolarCurve curve(proj_dist, proj, column, np.alpha, np.beta);
-        auto h = [&](double t) {
-          const EpipolarCurve::Sample sm = curve.Eval(t);
-          return std::make_pair(sm.f - u, sm.df_dt);
-        };
-        const double ha = h(np.t_lo).first, hb = h(np.t_hi).first;
-        double t;
-        if ((ha < 0) != (hb < 0)) {
-          t = SolveBracketed(h, np.t_lo, np.t_hi, kNewtonTolerancePx);
-        } else {
-          t = std::abs(ha) < std::abs(hb) ? np.t_lo : np.t_hi;  // u at the domain edge
-        }
-        const double ac = k.rc[0] * rx + k.rc[1] * ry + k.rc[2];
-        const double az = k.rz[0] * rx + k.rz[1] * ry + k.rz[2];
-        z = (k.tc - t * k.tz) / (t * az - ac);
-        ok = z >= k.min_depth && z <= k.max_depth;
-      }
-      const double zz = ok ? z : kNaN;
-      args.out[3 * x + 0] = static_cast<float>(zz * rx);
-      args.out[3 * x + 1] = static_cast<float>(zz * ry);
-      args.out[3 * x + 2] = static_cast<float>(zz);
-      if (args.valid_out != nullptr) args.valid_out[x] = ok ? 1 : 0;
-    }
+void Triangulator::TriangulatePixels(std::span<const int> indices,
+                                     std::span<const float> coords,
+                                     cv::Mat_<cv::Vec3f>* xyz,
+                                     cv::Mat_<uint8_t>* valid_out) const {
+  FRINGE_CHECK(xyz != nullptr && xyz->rows == height_ && xyz->cols == width_)
+      << "TriangulatePixels: xyz must be " << width_ << "x" << height_;
+  FRINGE_CHECK(valid_out == nullptr || (valid_out->rows == height_ && valid_out->cols == width_))
+      << "TriangulatePixels: valid_out must be " << width_ << "x" << height_;
+  FRINGE_CHECK(indices.size() == coords.size())
+      << "TriangulatePixels: " << indices.size() << " indices but " << coords.size()
+      << " coordinates";
+  const long pixels = static_cast<long>(width_) * height_;
+  for (const int index : indices) {
+    FRINGE_CHECK(index >= 0 && index < pixels)
+        << "TriangulatePixels: pixel index " << index << " outside the " << width_ << "x" << height_
+        << " camera";
   }
+  ParallelForRows(
+      static_cast<int>(indices.size()),
+      [&](int begin, int end) {
+        const RunContext context(*this);
+        for (int i = begin; i < end; ++i) {
+          const int y = indices[i] / width_, x = indices[i] % width_;
+          uint8_t* valid = valid_out != nullptr ? valid_out->ptr<uint8_t>(y) + x : nullptr;
+          TriangulateSpan(context,
+                          y,
+                          x,
+                          x + 1,
+                          {&coords[i], nullptr, reinterpret_cast<float*>(&(*xyz)(y, x)), valid});
+        }
+      },
+      256);
 }
 
 cv::Mat_<float> Triangulator::RangeDerivative(const cv::Mat_<cv::Vec3f>& xyz) const {

@@ -11,6 +11,7 @@
 
 #include <cstdint>
 #include <functional>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -32,11 +33,13 @@ struct TriangulatorOptions {
   /// a projector with k3 = 3.5); without, strong distortion needs 12 to 15 (the fit error
   /// falls by only ~3× per degree on such projectors).
   int polynomial_degree = 5;
-  /// Follow the polynomial guess by one Newton step on the full projector model (about 50
-  /// more operations and one division per pixel; vectorised for <= 5 distortion terms). The
-  /// error after the step is ~the square of the guess error in normalized units (~1e-8 px
-  /// from a 0.1 px guess), so the result is exact for any distortion; off, the per-frame work
-  /// is Horner + one division and the degree must carry all the accuracy.
+  /// Allow one Newton step on the full projector model after the polynomial guess (about 50
+  /// more operations and one division per pixel; vectorised for <= 5 distortion terms) on the
+  /// camera rows that need it: a row whose pixels all meet tolerance_px with the polynomial
+  /// alone skips the step (summary().step_rows counts the others). The error after the step
+  /// is ~the square of the guess error in normalized units (~1e-8 px from a 0.1 px guess), so
+  /// the result is exact for any distortion; off, the per-frame work is Horner + one division
+  /// everywhere and the degree must carry all the accuracy.
   bool newton_step = true;
   /// Largest |u_d(result) - u| (projector pixels) the fast path may leave, checked at
   /// construction at the 2·degree + 1 interpolation nodes and midpoints along each pixel's
@@ -53,6 +56,7 @@ struct TriangulatorSummary {
   long polynomial_pixels = 0;   ///< solved by the polynomial (fast path).
   long newton_pixels = 0;       ///< fit missed tolerance_px: solved by Newton at run time.
   long unusable_pixels = 0;     ///< ray never meets the projector image within the depth range.
+  long step_rows = 0;           ///< camera rows whose fast path takes the Newton step.
   double max_fit_error_px = 0;  ///< largest checked |u_d(result) - u| on the fast path.
   size_t table_bytes = 0;       ///< memory of the per-pixel tables.
 };
@@ -75,14 +79,16 @@ struct PointMap {
 /// where the map is monotonic (the unfolded branch of the distortion, found by sampling the
 /// curve and solving its exits from the image exactly). At run time, per pixel:
 ///   t0 = (u_d - c_p)/f_p + P((u_d - m)·h)            (Horner, degree 5 by default)
-///   [one Newton step t = t0 - (u_d(t0) - u_d)/u_d'(t0) on the full projector model]
+///   [one Newton step t = t0 - (u_d(t0) - u_d)/u_d'(t0) on the full projector model, on the
+///    rows where the polynomial alone misses tolerance_px]
 ///   z = (T_c - t·T_z) / (t·(Rr)_z - (Rr)_c),  xyz = z·r   (the step folded into this division)
 /// vectorised, parallel over rows, without allocation. Tables: (4 + degree + 1) floats per
 /// camera pixel (40 bytes by default).
 ///
 /// Exactness: |u_d(xyz) - u_d| <= tolerance_px (1e-4 projector px) at every construction check
-/// (the largest found is summary().max_fit_error_px: 1.2e-5 px on a projector with k3 = 3.46,
-/// 1e-7 px on milder ones); pixels whose fast path misses it are solved by bracketed Newton
+/// (the largest found is summary().max_fit_error_px: 1.2e-5 px with the step on a projector
+/// with k3 = 3.46, 7e-5 px without it on the mild one of the built-in scenes); pixels whose
+/// fast path misses it are solved by bracketed Newton
 /// iterations on the full model to 1e-9 px. The range error is then at most
 /// |dr/du|·tolerance_px (see RangeDerivative), plus float rounding of the input and output.
 /// The const members may run concurrently on one Triangulator.
@@ -125,6 +131,15 @@ class Triangulator {
                        int row_end,
                        const std::function<TriangulationRow(int y)>& rows) const;
 
+  /// Only the listed pixels (indices y·W + x; `coords[i]` is pixel indices[i]'s projector
+  /// coordinate, NaN = invalid) into maps already sized H×W (`valid_out` may be null): what
+  /// Triangulate writes there for those pixels, for callers that revise a few pixels after a
+  /// full pass. Throws InvalidArgumentError on wrong sizes or an index outside the camera.
+  void TriangulatePixels(std::span<const int> indices,
+                         std::span<const float> coords,
+                         cv::Mat_<cv::Vec3f>* xyz,
+                         cv::Mat_<uint8_t>* valid_out) const;
+
   /// d(range along the camera ray)/d(projector coordinate), mm per projector pixel, per
   /// camera pixel at the given xyz (H×W CV_32FC3, mm, camera frame), signed; NaN where xyz is
   /// NaN. For the noise law: sigma_range = |dr/du|·sigma_u.
@@ -142,7 +157,12 @@ class Triangulator {
     double alpha, beta;  ///< epipolar line: other coordinate = alpha + beta·t.
   };
 
+  struct RunContext;  // the projector model and kernels of one run-time call
+
   void Precompute();
+  /// Columns [x0, x1) of camera row y; the pointers of `row` address column x0.
+  void TriangulateSpan(
+      const RunContext& context, int y, int x0, int x1, const TriangulationRow& row) const;
   void TriangulateRows(const cv::Mat_<float>& projector_coord,
                        const cv::Mat_<uint8_t>& valid_in,
                        int row_begin,
@@ -165,6 +185,9 @@ class Triangulator {
   /// newton_[newton_row_start_[y] .. newton_row_start_[y + 1]).
   std::vector<NewtonPixel> newton_;
   std::vector<int> newton_row_start_;
+  /// Per camera row: 1 = the fast path takes the Newton step (the polynomial alone misses
+  /// tolerance_px somewhere in the row), 0 = Horner + one division.
+  std::vector<uint8_t> row_steps_;
 };
 
 /// Both projector coordinates known (u columns, v rows; H×W float projector pixels, NaN =

@@ -555,6 +555,97 @@ TEST(TriangulatorTest, PurePolynomialAndNewtonFallbackAreExact) {
   }
 }
 
+TEST(TriangulatorTest, NewtonStepOnlyOnRowsThatNeedIt) {
+  // A mild projector (the built-in scenes': f = 1900 px, k1 = -0.03, k2 = 0.01): degree 5
+  // alone meets the tolerance everywhere, so no row takes the step; the real rig (k3 = 3.46)
+  // needs it on some rows. Both stay exact.
+  Calibration mild = Downscaled(SyntheticColumnCalibration(), 4);
+  mild.projector.K << 1900.0, 0.0, 639.5, 0.0, 1900.0, 399.5, 0.0, 0.0, 1.0;
+  mild.projector.dist = {-0.03, 0.01, 2e-4, 1e-4, 0.0};
+  const Calibration real = Downscaled(RealCalibration(), 4);
+  const cv::Mat_<cv::Vec3d> mild_rays = CameraRays(mild.camera);
+  const cv::Mat_<cv::Vec3d> real_rays = CameraRays(real.camera);
+  const Triangulator mild_tri(mild, ProjectorCoordinate::kColumn);
+  const Triangulator real_tri(real, ProjectorCoordinate::kColumn);
+  std::printf("step rows: mild %ld of %d (max fit error %.2e px), real %ld of %d (%.2e px)\n",
+              mild_tri.summary().step_rows,
+              mild.camera.height,
+              mild_tri.summary().max_fit_error_px,
+              real_tri.summary().step_rows,
+              real.camera.height,
+              real_tri.summary().max_fit_error_px);
+  EXPECT_EQ(mild_tri.summary().step_rows, 0);
+  EXPECT_GT(real_tri.summary().step_rows, 0);
+  for (const Triangulator* tri : {&mild_tri, &real_tri}) {
+    EXPECT_LE(tri->summary().max_fit_error_px, kExactnessPx);
+    EXPECT_EQ(tri->summary().newton_pixels, 0);
+  }
+  const Truth mild_truth =
+      MakeTruth(mild, ProjectorCoordinate::kColumn, mild_rays, Sphere({-10.0, 20.0, 500.0}, 150.0));
+  ExpectAccurateAndComplete(
+      Compare(mild_tri, mild_truth, mild_tri.Triangulate(mild_truth.coord), "mild, no step"));
+  const Truth real_truth =
+      MakeTruth(real, ProjectorCoordinate::kColumn, real_rays, Sphere({-10.0, 20.0, 500.0}, 150.0));
+  ExpectAccurateAndComplete(
+      Compare(real_tri, real_truth, real_tri.Triangulate(real_truth.coord), "real, step rows"));
+}
+
+TEST(TriangulatorTest, ListedPixelsMatchTheFullMap) {
+  // Oracle: TriangulatePixels on a random subset (with NaN and out-of-range coordinates, and
+  // the run-time Newton pixels of a degree-3 table without step) writes exactly what
+  // Triangulate writes there, and nothing elsewhere.
+  const Calibration calibration = Downscaled(RealCalibration(), 4);
+  const cv::Mat_<cv::Vec3d> rays = CameraRays(calibration.camera);
+  Truth truth = MakeTruth(
+      calibration, ProjectorCoordinate::kColumn, rays, Sphere({-10.0, 20.0, 500.0}, 150.0));
+  cv::RNG rng(7);
+  for (int i = 0; i < 200; ++i) {
+    truth.coord(rng.uniform(0, truth.coord.rows), rng.uniform(0, truth.coord.cols)) =
+        rng.uniform(0, 2) == 0 ? kNaNf : 5000.0f;
+  }
+  for (const bool step : {true, false}) {
+    TriangulatorOptions options;
+    options.polynomial_degree = step ? 5 : 3;
+    options.newton_step = step;
+    const Triangulator tri(calibration, ProjectorCoordinate::kColumn, options);
+    if (!step) EXPECT_GT(tri.summary().newton_pixels, 0);
+    const PointMap full = tri.Triangulate(truth.coord);
+    std::vector<int> indices;
+    std::vector<float> coords;
+    for (int index = 0; index < static_cast<int>(truth.coord.total()); ++index) {
+      if (rng.uniform(0, 3) != 0) continue;
+      indices.push_back(index);
+      coords.push_back(truth.coord(index / truth.coord.cols, index % truth.coord.cols));
+    }
+    cv::Mat_<cv::Vec3f> xyz(truth.coord.size(), cv::Vec3f(-1, -1, -1));
+    cv::Mat_<uint8_t> valid(truth.coord.size(), uint8_t{7});
+    tri.TriangulatePixels(indices, coords, &xyz, &valid);
+    std::vector<uint8_t> listed(truth.coord.total(), 0);
+    for (const int index : indices) listed[index] = 1;
+    long mismatches = 0, untouched_changed = 0;
+    for (int index = 0; index < static_cast<int>(truth.coord.total()); ++index) {
+      const int y = index / truth.coord.cols, x = index % truth.coord.cols;
+      if (!listed[index]) {
+        untouched_changed += valid(y, x) != 7 || xyz(y, x) != cv::Vec3f(-1, -1, -1);
+        continue;
+      }
+      const cv::Vec3f a = xyz(y, x), b = full.xyz(y, x);
+      const bool same_point = (std::isnan(a[2]) && std::isnan(b[2])) || a == b;
+      mismatches += !same_point || valid(y, x) != full.valid(y, x);
+    }
+    EXPECT_EQ(mismatches, 0) << (step ? "degree 5 + step" : "degree 3, Newton pixels");
+    EXPECT_EQ(untouched_changed, 0);
+  }
+  cv::Mat_<cv::Vec3f> xyz(3, 3);
+  const Triangulator tri(calibration, ProjectorCoordinate::kColumn);
+  const std::vector<int> one{0};
+  const std::vector<float> coord{100.0f};
+  EXPECT_THROW(tri.TriangulatePixels(one, coord, &xyz, nullptr), InvalidArgumentError);
+  cv::Mat_<cv::Vec3f> sized(calibration.camera.height, calibration.camera.width);
+  const std::vector<int> outside{calibration.camera.height * calibration.camera.width};
+  EXPECT_THROW(tri.TriangulatePixels(outside, coord, &sized, nullptr), InvalidArgumentError);
+}
+
 TEST(TriangulatorTest, FullDistortionModelsAndSkewAreExact) {
   // Rational, thin-prism and tilt terms (the general Newton step) and skew on both devices.
   Calibration calibration = Downscaled(SyntheticColumnCalibration(), 4);
