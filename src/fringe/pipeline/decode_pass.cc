@@ -54,6 +54,15 @@ ConfidenceSteps MakeConfidenceSteps(const ScanPlan& plan, const AxisPlan& axis) 
   return steps;
 }
 
+void ConfidenceStepRow(
+    const float* bc, const float* bf, float wc, float wf, float limit, int cols, uint8_t* pass) {
+  for (int x = 0; x < cols; ++x) {
+    const float c2 = bc[x] * bc[x], f2 = bf[x] * bf[x];
+    const bool within = wc * f2 + wf * c2 <= limit * c2 * f2;
+    pass[x] &= static_cast<uint8_t>(within & (c2 > 0.0f) & (f2 > 0.0f));
+  }
+}
+
 DecodePass::DecodePass(const ScanPlan& plan,
                        const AxisPlan& axis,
                        int frame_type,
@@ -86,7 +95,8 @@ void DecodePass::Run(std::span<const cv::Mat> images,
                      cv::Mat_<float>* wrapped,
                      cv::Mat_<float>* modulation,
                      cv::Mat_<float>* texture,
-                     DecodePassResult* result) const {
+                     DecodePassResult* result,
+                     const RowsDone& rows_done) const {
   const int groups = static_cast<int>(fitters_.size());
   const int rows = size_.height, cols = size_.width;
   // Frame lists per group (headers only), checked once.
@@ -102,8 +112,8 @@ void DecodePass::Run(std::span<const cv::Mat> images,
   // (the finest group's phase and modulation go straight to the output maps), the order
   // margin and the confidence weight.
   struct Scratch {
-    std::vector<float> phase, modulation, offset, margin, weight;
-    std::vector<uint8_t> valid, samples;
+    std::vector<float> phase, modulation, offset, margin;
+    std::vector<uint8_t> valid, samples, pass;
     std::vector<PhaseShiftFitter::Scratch> fit;
     std::vector<long> valid_pixels;
     long low_confidence = 0;
@@ -119,7 +129,7 @@ void DecodePass::Run(std::span<const cv::Mat> images,
     s.valid.resize(static_cast<size_t>(groups) * cols);
     s.samples.resize(static_cast<size_t>(groups) * cols);
     s.margin.resize(cols);
-    s.weight.resize(cols);
+    s.pass.resize(cols);
     s.fit.resize(groups);
     s.valid_pixels.assign(groups, 0);
     return s;
@@ -159,20 +169,23 @@ void DecodePass::Run(std::span<const cv::Mat> images,
       for (int x = 0; x < cols; ++x) tex[x] = a[x] + b[x];
 
       if (!test) continue;
-      // v = max over steps of s²/σ_I²; B = 0 gives inf, NaN fails the test below.
-      float* v = s.weight.data();
-      std::fill(v, v + cols, 0.0f);
+      // Every step must pass s²/σ_I² <= limit.
+      uint8_t* pass = s.pass.data();
+      std::fill(pass, pass + cols, uint8_t{1});
       for (size_t k = 0; k < step_coarse_.size(); ++k) {
-        const float* bc = mods[step_coarse_[k]];
-        const float* bf = mods[step_fine_[k]];
-        const float wc = step_coarse_weight_[k], wf = step_fine_weight_[k];
-        for (int x = 0; x < cols; ++x) {
-          const float step = wc / (bc[x] * bc[x]) + wf / (bf[x] * bf[x]);
-          v[x] = step > v[x] ? step : v[x];
-        }
+        ConfidenceStepRow(mods[step_coarse_[k]],
+                          mods[step_fine_[k]],
+                          step_coarse_weight_[k],
+                          step_fine_weight_[k],
+                          confidence_limit,
+                          cols,
+                          pass);
       }
+      unsigned dropped = 0;  // any valid pixel failing? (an OR reduction vectorises)
+      for (int x = 0; x < cols; ++x) dropped |= ok[x] & (pass[x] ^ 1u);
+      if (dropped == 0) continue;
       for (int x = 0; x < cols; ++x) {
-        if (ok[x] && !(v[x] <= confidence_limit)) {
+        if (ok[x] && !pass[x]) {
           ok[x] = 0;
           ++s.low_confidence;
           if (b[x] > candidate_min_b) block.emplace_back(y * cols + x, phi[x]);
@@ -181,6 +194,7 @@ void DecodePass::Run(std::span<const cv::Mat> images,
       }
     }
     if (!block.empty()) s.blocks.emplace_back(r.begin(), std::move(block));
+    if (rows_done) rows_done(r.begin(), r.end());
   });
 
   result->valid_pixels.assign(groups, 0);

@@ -19,6 +19,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <functional>
 #include <span>
 #include <vector>
 
@@ -35,6 +36,12 @@ struct ConfidenceSteps {
   std::vector<float> coarse_weight, fine_weight;
 };
 ConfidenceSteps MakeConfidenceSteps(const ScanPlan& plan, const AxisPlan& axis);
+
+/// One step of the confidence test on a row of `cols` pixels: pass[x] &= (wc/Bc² + wf/Bf² <=
+/// limit), evaluated without division as wc·Bf² + wf·Bc² <= limit·Bc²·Bf²; B = 0 and NaN
+/// fail. `bc`, `bf`: the step's coarse and fine modulations.
+void ConfidenceStepRow(
+    const float* bc, const float* bf, float wc, float wf, float limit, int cols, uint8_t* pass);
 
 /// What the single pass produced besides the maps of Reconstruction.
 struct DecodePassResult {
@@ -63,7 +70,11 @@ class DecodePass {
   /// `modulation` of the finest group, `texture` = A + B of the finest group. Pixels whose
   /// confidence weight v = max over steps of Σ w/B² exceeds `confidence_limit` (s²/σ_I² at the
   /// limit; <= 0 disables the test) are invalid; those with finest B > `candidate_min_b` become
-  /// candidates. Buffers are reused when sized right.
+  /// candidates. Buffers are reused when sized right. `rows_done` (optional) is called with
+  /// each block of rows [row_begin, row_end) as soon as its `absolute` and `valid` rows are
+  /// final, from the pass's worker threads (disjoint blocks, concurrently), so that a
+  /// consumer (the triangulation) reads them while they are in cache.
+  using RowsDone = std::function<void(int row_begin, int row_end)>;
   void Run(std::span<const cv::Mat> images,
            float confidence_limit,
            float candidate_min_b,
@@ -72,7 +83,8 @@ class DecodePass {
            cv::Mat_<float>* wrapped,
            cv::Mat_<float>* modulation,
            cv::Mat_<float>* texture,
-           DecodePassResult* result) const;
+           DecodePassResult* result,
+           const RowsDone& rows_done = {}) const;
 
  private:
   std::vector<std::vector<int>> images_;  ///< per group of the axis: its image indices.

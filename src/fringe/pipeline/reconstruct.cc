@@ -7,6 +7,8 @@
 #include "fringe/phase/noise_estimate.h"
 #include "fringe/pipeline/decode_pass.h"
 
+#include <tbb/enumerable_thread_specific.h>
+
 #include <algorithm>
 #include <atomic>
 #include <chrono>
@@ -193,25 +195,24 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
   std::vector<std::vector<std::pair<int, float>>> found(result->phase.rows);
   std::atomic<long> removed{0};
   ParallelForRows(result->phase.rows, [&](int y0, int y1) {
-    std::vector<float> v(cols);
+    std::vector<uint8_t> pass(cols);
     long local = 0;
     for (int y = y0; y < y1; ++y) {
       uint8_t* valid = result->valid[y];
       float* phase = result->phase[y];
-      std::fill(v.begin(), v.end(), 0.0f);
-      // v = max over steps of s²/σ_I²; B = 0 gives inf, NaN fails the test below.
+      std::fill(pass.begin(), pass.end(), uint8_t{1});
       for (size_t s = 0; s < steps.coarse.size(); ++s) {
-        const float* bc = groups[steps.coarse[s]].modulation[y];
-        const float* bf = groups[steps.fine[s]].modulation[y];
-        const float c = steps.coarse_weight[s], f = steps.fine_weight[s];
-        for (int x = 0; x < cols; ++x) {
-          const float step = c / (bc[x] * bc[x]) + f / (bf[x] * bf[x]);
-          v[x] = step > v[x] ? step : v[x];
-        }
+        ConfidenceStepRow(groups[steps.coarse[s]].modulation[y],
+                          groups[steps.fine[s]].modulation[y],
+                          steps.coarse_weight[s],
+                          steps.fine_weight[s],
+                          limit,
+                          cols,
+                          pass.data());
       }
       const float* b = finest_b[y];
       for (int x = 0; x < cols; ++x) {
-        if (valid[x] && !(v[x] <= limit)) {
+        if (valid[x] && !pass[x]) {
           if (b[x] > min_b) found[y].emplace_back(y * cols + x, phase[x]);
           valid[x] = 0;
           phase[x] = nan;
@@ -309,15 +310,20 @@ Reconstructor::Reconstructor(const Calibration& calibration,
     // A collimated projector: each coordinate is a plane in space (geometry/telecentric.h).
     telecentric_ =
         std::make_unique<TelecentricTriangulator>(calibration_, coordinate, options_.triangulation);
-  } else if (options_.economical_triangulation && options_.triangulation.polynomial_degree > 3) {
-    TriangulatorOptions small = options_.triangulation;
-    small.polynomial_degree = 3;
-    triangulator_ = std::make_unique<Triangulator>(calibration_, coordinate, small);
-    if (triangulator_->summary().newton_pixels > 0) triangulator_.reset();
-  }
-  if (!triangulator_ && !telecentric_) {
+  } else {
     triangulator_ =
         std::make_unique<Triangulator>(calibration_, coordinate, options_.triangulation);
+    const TriangulatorSummary& s = triangulator_->summary();
+    if (options_.economical_triangulation && options_.triangulation.newton_step &&
+        options_.triangulation.polynomial_degree > 3 &&
+        2 * s.step_rows > calibration_.camera.height) {
+      // Most rows take the Newton step anyway: a degree-3 guess before it streams a 20 %
+      // smaller table, if it needs no run-time Newton fallback.
+      TriangulatorOptions small = options_.triangulation;
+      small.polynomial_degree = 3;
+      auto economical = std::make_unique<Triangulator>(calibration_, coordinate, small);
+      if (economical->summary().newton_pixels == 0) triangulator_ = std::move(economical);
+    }
   }
   // The single pass decodes a hierarchical primary axis when the other axis is not used.
   const AxisPlan& primary = plan_.PrimaryAxis();
@@ -502,18 +508,58 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   std::vector<int> candidates;
   std::vector<float> temporal;
   double unwrap_ms = 0.0;
+  // Projector coordinate u = Φ·extent/(2π·periods) of the primary axis (the finest group's
+  // periods; set again from the unwrapped map before a triangulation after the checks).
+  float scale =
+      static_cast<float>(Extent(calibration_, primary.axis) /
+                         (2.0 * std::numbers::pi * plan_.sinusoids[primary.finest_group].periods));
+  // Row blocks of Φ into the triangulation, straight from its row buffer (no full-frame
+  // coordinate map); returns the block's valid points.
+  tbb::enumerable_thread_specific<std::vector<float>> coord_rows(
+      [&] { return std::vector<float>(size.width); });
+  auto triangulate_rows = [&](int y0, int y1) {
+    std::vector<float>& coord = coord_rows.local();
+    triangulator_->TriangulateRows(y0, y1, [&](int y) {
+      const float* phase = out->absolute.phase[y];
+      for (int x = 0; x < size.width; ++x) coord[x] = phase[x] * scale;
+      return Triangulator::TriangulationRow{coord.data(),
+                                            out->absolute.valid[y],
+                                            reinterpret_cast<float*>(out->xyz[y]),
+                                            out->valid[y]};
+    });
+    long local = 0;
+    for (int y = y0; y < y1; ++y) {
+      const uint8_t* v = out->valid[y];
+      for (int x = 0; x < size.width; ++x) local += v[x];
+    }
+    return local;
+  };
+  // The single pass triangulates each block of rows as soon as it is decoded (while Φ is in
+  // cache, and the table streams while the fits compute); the fringe-order checks then
+  // revise only the pixels they change. The majority-vote repair changes pixels anywhere:
+  // with it, triangulation runs after the checks.
+  const bool fused =
+      single_pass != nullptr && triangulator_ && !telecentric_ && !options_.repair_fringe_orders;
+  std::atomic<long> points{0};
   if (single_pass != nullptr) {
     // Phase, hierarchical unwrapping and the confidence test in one pass over the rows.
     DecodePassResult pass;
-    single_pass->Run(images,
-                     limit,
-                     min_b,
-                     &out->absolute.phase,
-                     &out->absolute.valid,
-                     &out->wrapped,
-                     &out->modulation,
-                     &out->texture,
-                     &pass);
+    if (fused) {
+      out->xyz.create(size);
+      out->valid.create(size);
+    }
+    single_pass->Run(
+        images,
+        limit,
+        min_b,
+        &out->absolute.phase,
+        &out->absolute.valid,
+        &out->wrapped,
+        &out->modulation,
+        &out->texture,
+        &pass,
+        fused ? DecodePass::RowsDone([&](int y0, int y1) { points += triangulate_rows(y0, y1); })
+              : DecodePass::RowsDone());
     for (size_t i = 0; i < primary.sinusoid_groups.size(); ++i) {
       if (pass.valid_pixels[i] == 0) {
         ThrowNoModulation(plan_.sinusoids[primary.sinusoid_groups[i]],
@@ -588,7 +634,26 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
     const auto r = Clock::now();
     const cv::Mat_<float>& wrapped =
         single_pass != nullptr ? out->wrapped : out->groups[axis.finest_group].phase;
+    // The pixels the checks may change: the candidates (growth) and the unconfirmed pixels.
+    std::vector<int> revised;
+    if (fused) revised = candidates;
     CheckFringeOrders(wrapped, result, &candidates, &temporal, out);
+    if (fused) {
+      revised.insert(revised.end(), out->unconfirmed.begin(), out->unconfirmed.end());
+      std::vector<float> coords(revised.size());
+      long before = 0;
+      for (size_t i = 0; i < revised.size(); ++i) {
+        const int index = revised[i];
+        before += out->valid(index / size.width, index % size.width);
+        coords[i] = result->valid(index / size.width, index % size.width)
+                        ? result->phase(index / size.width, index % size.width) * scale
+                        : std::numeric_limits<float>::quiet_NaN();
+      }
+      triangulator_->TriangulatePixels(revised, coords, &out->xyz, &out->valid);
+      long after = 0;
+      for (const int index : revised) after += out->valid(index / size.width, index % size.width);
+      points += after - before;
+    }
     repair_ms += MsSince(r);
   }
   out->times.repair_ms = repair_ms;
@@ -597,10 +662,13 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
 
   // Geometry.
   t = Clock::now();
-  const float scale = static_cast<float>(Extent(calibration_, primary.axis) /
-                                         (2.0 * std::numbers::pi * out->absolute.periods));
-  std::atomic<long> points{0};
-  if (telecentric_) {
+  if (!fused) {
+    scale = static_cast<float>(Extent(calibration_, primary.axis) /
+                               (2.0 * std::numbers::pi * out->absolute.periods));
+  }
+  if (fused) {
+    // Triangulated in the single pass and revised after the checks.
+  } else if (telecentric_) {
     cv::Mat_<float> coord;
     PhaseToProjector(
         out->absolute.phase, Extent(calibration_, primary.axis), out->absolute.periods, &coord);
@@ -625,27 +693,9 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
                          &out->valid);
     points = cv::countNonZero(out->valid);
   } else {
-    // Projector coordinate u = Φ·extent/(2π·periods) row by row, straight into the
-    // triangulation (no full-frame coordinate map).
     out->xyz.create(size);
     out->valid.create(size);
-    ParallelForRows(size.height, [&](int y0, int y1) {
-      std::vector<float> coord(size.width);
-      triangulator_->TriangulateRows(y0, y1, [&](int y) {
-        const float* phase = out->absolute.phase[y];
-        for (int x = 0; x < size.width; ++x) coord[x] = phase[x] * scale;
-        return Triangulator::TriangulationRow{coord.data(),
-                                              out->absolute.valid[y],
-                                              reinterpret_cast<float*>(out->xyz[y]),
-                                              out->valid[y]};
-      });
-      long local = 0;
-      for (int y = y0; y < y1; ++y) {
-        const uint8_t* v = out->valid[y];
-        for (int x = 0; x < size.width; ++x) local += v[x];
-      }
-      points += local;
-    });
+    ParallelForRows(size.height, [&](int y0, int y1) { points += triangulate_rows(y0, y1); });
   }
   out->noisy_points = 0;
   if (options_.max_point_sigma_mm > 0.0) {

@@ -76,10 +76,11 @@ struct ReconstructOptions {
   bool remove_order_outliers = true;  ///< drop pixels no neighbour direction confirms.
   OrderOutlierOptions outliers;
   TriangulatorOptions triangulation;
-  /// Try a degree-3 inverse-distortion polynomial first and keep it when every pixel meets
-  /// the triangulation tolerance without the run-time Newton fallback (mild distortion: a
-  /// 20 % smaller per-pixel table, ~1 ms less per 1.3 Mpixel frame); else use
-  /// triangulation.polynomial_degree.
+  /// When most camera rows need the Newton step after the triangulation.polynomial_degree
+  /// guess (a strongly distorted projector), try a degree-3 guess before the step and keep it
+  /// when every pixel still meets the tolerance without the run-time Newton fallback (a 20 %
+  /// smaller per-pixel table). Mild projectors need no step at the default degree, which is
+  /// cheaper still (Horner + one division per pixel).
   bool economical_triangulation = true;
   /// > 0: drop points whose predicted along-ray noise σ_r (noise law with the measured B and
   /// σ_I, exact triangulation derivative) exceeds this, mm. 0 (default): keep them; their

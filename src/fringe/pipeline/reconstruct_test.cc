@@ -112,11 +112,15 @@ TEST(ReconstructTest, SinglePassEqualsStageByStage) {
   EXPECT_DOUBLE_EQ(fused.noise_sigma, staged.noise_sigma);
   EXPECT_EQ(cv::countNonZero(fused.valid != staged.valid), 0);
   double max_diff = 0.0;
+  long finite_mismatch = 0;  // the single pass triangulates in the pass and revises after
   for (int y = 0; y < fused.xyz.rows; ++y)
-    for (int x = 0; x < fused.xyz.cols; ++x)
+    for (int x = 0; x < fused.xyz.cols; ++x) {
+      finite_mismatch += (fused.valid(y, x) != 0) != std::isfinite(fused.xyz(y, x)[2]);
       if (fused.valid(y, x)) {
         max_diff = std::max(max_diff, cv::norm(fused.xyz(y, x) - staged.xyz(y, x)));
       }
+    }
+  EXPECT_EQ(finite_mismatch, 0);
   EXPECT_LE(max_diff, 1e-4);
   for (const auto& [a, b] : {std::pair{&fused.wrapped, &staged.wrapped},
                              std::pair{&fused.modulation, &staged.modulation},
