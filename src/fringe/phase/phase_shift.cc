@@ -14,6 +14,7 @@
 #include <memory>
 #include <numbers>
 #include <sstream>
+#include <type_traits>
 
 namespace fringe {
 namespace {
@@ -292,6 +293,32 @@ template <typename T>
   }
 }
 
+// Whether any sample of the block is at or above `level`: the largest sample of the block,
+// a max reduction in the samples' own width (32 or 64 lanes of 8-bit).
+template <typename T>
+[[gnu::noinline]] bool ReachesCeiling(
+    const Plan& plan, const T* const* src, int x0, int len, T level) {
+  T peak = 0;
+  for (int k = 0; k < plan.n; ++k) {
+    const T* __restrict s = src[k] + x0;
+    T m = 0;
+    for (int i = 0; i < len; ++i) m = s[i] > m ? s[i] : m;
+    peak = m > peak ? m : peak;
+  }
+  return peak >= level;
+}
+
+// saturated[i] = #{k : I_k >= level} of the block (as Accumulate<T, true> counts them).
+template <typename T>
+[[gnu::noinline]] void CountSaturated(
+    const Plan& plan, const T* const* src, int x0, int len, T level, float* __restrict saturated) {
+  std::fill(saturated, saturated + len, 0.0f);
+  for (int k = 0; k < plan.n; ++k) {
+    const T* __restrict s = src[k] + x0;
+    for (int i = 0; i < len; ++i) saturated[i] += s[i] >= level ? 1.0f : 0.0f;
+  }
+}
+
 // One row: the fit of every pixel into `out` (all pointers non-null). `redo` is allocated
 // on the first saturated block and kept for the next calls.
 template <typename T, bool kCheck>
@@ -311,11 +338,20 @@ void FitRow(const Plan& plan,
   float* offset = out.offset;
   uint8_t* valid = out.valid;
   uint8_t* samples = out.samples;
+  // Integer samples: the saturation check is a max over the frames in the samples' own width
+  // (32 or 64 lanes of 8-bit), and the per-pixel counts are made only for blocks that reach
+  // the ceiling; float samples count in the accumulation pass.
+  constexpr bool kIntegerCheck = kCheck && std::is_integral_v<T>;
   for (int x0 = 0; x0 < plan.cols; x0 += kChunk) {
     const int len = std::min(kChunk, plan.cols - x0);
-    Accumulate<T, kCheck>(plan, src.data(), x0, len, level, offset + x0, acc1, acc2, saturated);
+    Accumulate<T, kCheck && !kIntegerCheck>(
+        plan, src.data(), x0, len, level, offset + x0, acc1, acc2, saturated);
     Finish(plan, len, acc1, acc2, phase + x0, modulation + x0, valid + x0, samples + x0);
     if constexpr (kCheck) {
+      if constexpr (kIntegerCheck) {
+        if (!ReachesCeiling<T>(plan, src.data(), x0, len, level)) continue;
+        CountSaturated<T>(plan, src.data(), x0, len, level, saturated);
+      }
       unsigned any = 0;  // an integer OR reduction vectorises (a float max would not)
       for (int i = 0; i < len; ++i) any |= saturated[i] > 0.0f;
       if (any == 0) continue;
