@@ -193,6 +193,10 @@ void WriteBoardJson(const BoardSpec& board, const std::filesystem::path& path) {
 }
 
 bool BoardDetectionOptions::IsValid(std::string* why) const {
+  if (!(prefilter_sigma_px >= 0 && prefilter_sigma_px <= 10)) {
+    if (why != nullptr) *why = "prefilter_sigma_px: must be in [0, 10]";
+    return false;
+  }
   if (window_half_px < 0 || window_half_px > 50) {
     if (why != nullptr) {
       *why = "window_half_px: must be in [0, 50] (got " + std::to_string(window_half_px) + ")";
@@ -211,6 +215,7 @@ enum class SymmetryFit { kLeastSquares, kRiesz };
 int RefineSymmetric(const cv::Mat& image,
                     int window_half_px,
                     SymmetryFit fit,
+                    bool gradient,
                     std::vector<cv::Point2f>* corners) {
   FRINGE_CHECK(corners != nullptr);
   FRINGE_CHECK(window_half_px >= 2) << "corner refinement window half size " << window_half_px;
@@ -225,10 +230,18 @@ int RefineSymmetric(const cv::Mat& image,
   for (cv::Point2f& corner : *corners) {
     Eigen::Vector2d c(corner.x, corner.y);
     const Eigen::Vector2d c0 = c;
+    Eigen::Vector2d g = Eigen::Vector2d::Zero();  // relative illumination gradient, 1/px
     bool ok = true;
     for (int iter = 0; iter < 20 && ok; ++iter) {
-      Eigen::Matrix2d jtj = Eigen::Matrix2d::Zero();
-      Eigen::Vector2d jtr = Eigen::Vector2d::Zero();
+      // Least squares: unknowns (c, g), g the relative illumination gradient across the
+      // window (light falling off, vignetting): a multiplicative gradient makes the pair
+      // I(c±d) = ā(c±d)·L·(1 ± g·d), so r = I(c+d) - I(c-d) - (g·d)(I(c+d) + I(c-d)) vanishes
+      // at the true corner for a point-symmetric albedo whatever the gradient. Without g the
+      // gradient biases the corner by a fraction of its relative change across the window.
+      Eigen::Matrix4d jtj = Eigen::Matrix4d::Zero();
+      Eigen::Vector4d jtr = Eigen::Vector4d::Zero();
+      Eigen::Matrix2d kj = Eigen::Matrix2d::Zero();
+      Eigen::Vector2d kr = Eigen::Vector2d::Zero();
       // Half of the symmetric window suffices: the pair (d, -d) appears once.
       for (int dy = 0; dy <= h && ok; ++dy) {
         for (int dx = -h; dx <= h; ++dx) {
@@ -244,26 +257,51 @@ int RefineSymmetric(const cv::Mat& image,
             break;
           }
           const double w = std::exp(-(dx * dx + dy * dy) / (2 * sigma * sigma));
-          const Eigen::Vector2d j(gax - gbx, gay - gby);
           if (fit == SymmetryFit::kLeastSquares) {
+            const double gd = g.x() * dx + g.y() * dy;
+            const double r = a - b - gd * (a + b);
+            Eigen::Vector4d j;
+            j << (1 - gd) * gax - (1 + gd) * gbx, (1 - gd) * gay - (1 + gd) * gby, -dx * (a + b),
+                -dy * (a + b);
             jtj += w * j * j.transpose();
-            jtr += w * j * (a - b);
+            jtr += w * j * r;
           } else {
             // Riesz kernel d/|d|³ (odd): response R = Σ k (a - b), Jacobian Σ k jᵀ.
+            const Eigen::Vector2d j(gax - gbx, gay - gby);
             const double r2 = dx * dx + dy * dy;
             const Eigen::Vector2d k = w * Eigen::Vector2d(dx, dy) / (r2 * std::sqrt(r2));
-            jtj += k * j.transpose();
-            jtr += k * (a - b);
+            kj += k * j.transpose();
+            kr += k * (a - b);
           }
         }
       }
-      if (!ok || std::abs(jtj.determinant()) < 1e-12) {
-        ok = false;
-        break;
+      Eigen::Vector2d step;
+      if (fit == SymmetryFit::kLeastSquares) {
+        Eigen::LDLT<Eigen::Matrix4d> ldlt(jtj);
+        if (!ok || ldlt.info() != Eigen::Success ||
+            !(jtj.topLeftCorner<2, 2>().determinant() > 1e-12)) {
+          ok = false;
+          break;
+        }
+        Eigen::Vector4d delta = Eigen::Vector4d::Zero();
+        if (gradient) {
+          delta = -ldlt.solve(jtr);
+        } else {
+          delta.head<2>() = -jtj.topLeftCorner<2, 2>().ldlt().solve(jtr.head<2>());
+        }
+        if (!delta.allFinite()) {
+          ok = false;
+          break;
+        }
+        step = delta.head<2>();
+        g += delta.tail<2>();
+      } else {
+        if (!ok || std::abs(kj.determinant()) < 1e-12) {
+          ok = false;
+          break;
+        }
+        step = -kj.partialPivLu().solve(kr);
       }
-      const Eigen::Vector2d step = fit == SymmetryFit::kLeastSquares
-                                       ? Eigen::Vector2d(-jtj.ldlt().solve(jtr))
-                                       : Eigen::Vector2d(-jtj.partialPivLu().solve(jtr));
       c += step;
       if ((c - c0).norm() > 0.5 * h) ok = false;
       if (step.norm() < 1e-4) break;
@@ -280,14 +318,16 @@ int RefineSymmetric(const cv::Mat& image,
 
 int RefineCornersPointSymmetry(const cv::Mat& image,
                                int window_half_px,
-                               std::vector<cv::Point2f>* corners) {
-  return RefineSymmetric(image, window_half_px, SymmetryFit::kLeastSquares, corners);
+                               std::vector<cv::Point2f>* corners,
+                               bool illumination_gradient) {
+  return RefineSymmetric(
+      image, window_half_px, SymmetryFit::kLeastSquares, illumination_gradient, corners);
 }
 
 int RefineCornersHilbert(const cv::Mat& image,
                          int window_half_px,
                          std::vector<cv::Point2f>* corners) {
-  return RefineSymmetric(image, window_half_px, SymmetryFit::kRiesz, corners);
+  return RefineSymmetric(image, window_half_px, SymmetryFit::kRiesz, false, corners);
 }
 
 BoardDetection DetectBoard(const cv::Mat& image,
@@ -328,10 +368,14 @@ BoardDetection DetectBoard(const cv::Mat& image,
                      cv::Size(h, h),
                      cv::Size(-1, -1),
                      cv::TermCriteria(cv::TermCriteria::EPS + cv::TermCriteria::COUNT, 50, 1e-4));
+    cv::Mat_<float> smooth = img32;
+    if (options.prefilter_sigma_px > 0 && options.refinement != CornerRefinement::kSubPix) {
+      cv::GaussianBlur(img32, smooth, cv::Size(), options.prefilter_sigma_px);
+    }
     if (options.refinement == CornerRefinement::kPointSymmetry) {
-      RefineCornersPointSymmetry(img32, h, &points);
+      RefineCornersPointSymmetry(smooth, h, &points, options.illumination_gradient);
     } else if (options.refinement == CornerRefinement::kHilbert) {
-      RefineCornersHilbert(img32, h, &points);
+      RefineCornersHilbert(smooth, h, &points);
     }
   } else {
     const bool found = cv::findCirclesGrid(gray8, size, points, cv::CALIB_CB_SYMMETRIC_GRID);

@@ -70,6 +70,14 @@ struct BoardDetectionOptions {
   /// Half size of the refinement windows, px; 0 = auto (0.3 × the feature spacing in the
   /// image, clamped to [3, 15]).
   int window_half_px = 0;
+  /// Point symmetry: also fit a multiplicative illumination gradient across the window (the
+  /// light of a projector or lamp falls off across the board; unmodelled it biases corners).
+  bool illumination_gradient = true;
+  /// Point symmetry / Hilbert: σ of a Gaussian applied to the image before the refinement, px
+  /// (0 = none). A sharply focused corner spans about one pixel, and the interpolated image
+  /// is then not shift invariant (the estimate locks towards pixel positions); a
+  /// point-symmetric low-pass keeps the symmetry centre and removes that bias.
+  double prefilter_sigma_px = 1.5;
   bool IsValid(std::string* why) const;
 };
 
@@ -91,12 +99,15 @@ BoardDetection DetectBoard(const cv::Mat& image,
 /// Point-symmetry refinement of checkerboard corners: around a corner c, an ideal corner
 /// image (blurred by any point-symmetric PSF) satisfies I(c + d) = I(c - d); Gauss–Newton on
 /// the bilinearly interpolated image minimises sum_d w(d)·(I(c + d) - I(c - d))² over the
-/// (2h+1)² window with a Gaussian weight w of σ = h/2. `image` CV_8UC1/CV_16UC1/CV_32FC1;
-/// corners updated in place; a corner that would move by more than h/2 or leave the image is
-/// left unchanged. Returns the number of corners moved.
+/// (2h+1)² window with a Gaussian weight w of σ = h/2. With `illumination_gradient` the
+/// residual is I(c + d) - I(c - d) - (g·d)(I(c + d) + I(c - d)) with a fitted gradient g
+/// (1/px): a multiplicative light gradient then leaves the corner unbiased. `image`
+/// CV_8UC1/CV_16UC1/CV_32FC1; corners updated in place; a corner that would move by more than
+/// h/2 or leave the image is left unchanged. Returns the number of corners moved.
 int RefineCornersPointSymmetry(const cv::Mat& image,
                                int window_half_px,
-                               std::vector<cv::Point2f>* corners);
+                               std::vector<cv::Point2f>* corners,
+                               bool illumination_gradient = true);
 
 /// 2-D Hilbert-transform refinement of checkerboard corners: the Riesz transform (the 2-D
 /// Hilbert transform, kernel d/(2π|d|³)) of an image that is point-symmetric about c (a

@@ -57,15 +57,20 @@ BoardCaptureSet LoadBoardCaptures(const std::filesystem::path& folder,
 /// Settings of the synthetic board captures.
 struct BoardCaptureOptions {
   BoardSpec board;  ///< default: 9×6 inner corners, 11 mm.
-  int poses = 12;   ///< number of poses, >= 1.
+  /// Number of poses, >= 1. 24 (two rounds of the 12 tilt axes): with 12 the ball bar's
+  /// spacing error from the calibration alone was 1-6 um (3 seeds), with 24 1-3 um.
+  int poses = 24;
   /// Fringes: default 4-step × {1, 8, 64} periods along x and y (flats are always added).
   PatternSetOptions patterns = DefaultPatterns();
   double projector_dn = 200.0;  ///< DN of a white projector pixel on albedo 1, normal incidence.
   double ambient_dn = 10.0;     ///< DN of ambient light on albedo 1.
   double black_level = 0.02;    ///< projector output for pattern value 0, fraction of white.
   double noise_sigma_dn = 1.0;  ///< Gaussian noise σ added before rounding, DN, >= 0.
-  int supersampling = 8;        ///< albedo sub-samples per pixel and axis (box filter), 1..32.
-  int bit_depth = 8;            ///< 8 or 16 (16: DN scaled by 257).
+  /// Albedo sub-samples per pixel and axis (box filter), 1..32, in pixels an edge crosses. A
+  /// regular grid of s places an edge to 1/s px, so a straight edge is off by up to 1/(2s) px
+  /// along its length: 8 gave corner errors up to 0.1 px, 32 keeps them at 0.016 px.
+  int supersampling = 32;
+  int bit_depth = 8;  ///< 8 or 16 (16: DN scaled by 257).
   uint64_t seed = 1;
   /// Largest board tilt from fronto-parallel, degrees, (0, 80).
   double max_tilt_deg = 30.0;

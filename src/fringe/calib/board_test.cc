@@ -84,9 +84,14 @@ TEST(DetectBoardTest, NotFoundIsAResult) {
 }
 
 // Corner error against the projected true corners, over several rendered poses at σ = 1 DN.
-double CornerRms(CornerRefinement refinement, double* max_error) {
+double CornerRms(CornerRefinement refinement,
+                 double* max_error,
+                 double noise_sigma_dn = 1.0,
+                 bool illumination_gradient = true,
+                 double prefilter_sigma_px = BoardDetectionOptions().prefilter_sigma_px) {
   const Calibration rig = TestRig();
   BoardCaptureOptions o;
+  o.noise_sigma_dn = noise_sigma_dn;
   o.poses = 4;
   o.patterns.axes = {Axis::kX};
   o.patterns.periods = {1};
@@ -94,6 +99,8 @@ double CornerRms(CornerRefinement refinement, double* max_error) {
   const auto poses = MakeBoardPoses(rig, o);
   BoardDetectionOptions d;
   d.refinement = refinement;
+  d.illumination_gradient = illumination_gradient;
+  d.prefilter_sigma_px = prefilter_sigma_px;
   double sum = 0;
   long n = 0;
   *max_error = 0;
@@ -133,6 +140,26 @@ TEST(DetectBoardTest, CornerErrorBelowTenthPixel) {
       max_sym,
       rms_hilbert,
       max_hilbert);
+  // Noise-free (8-bit quantisation only): what is left is the detector's bias. Without the
+  // prefilter the interpolated one-pixel edges lock the estimate towards pixel positions;
+  // without the gradient term the projector's light fall-off across the board biases it.
+  double max_sym0 = 0, max_plain0 = 0, max_nograd0 = 0;
+  const double rms_sym0 = CornerRms(CornerRefinement::kPointSymmetry, &max_sym0, 0.0);
+  const double rms_plain0 =
+      CornerRms(CornerRefinement::kPointSymmetry, &max_plain0, 0.0, false, 0.0);
+  const double rms_nograd0 = CornerRms(CornerRefinement::kPointSymmetry, &max_nograd0, 0.0, false);
+  std::printf(
+      "point symmetry at sigma 0: RMS %.4f max %.4f px; without prefilter and gradient term "
+      "%.4f %.4f px; without the gradient term %.4f %.4f px\n",
+      rms_sym0,
+      max_sym0,
+      rms_plain0,
+      max_plain0,
+      rms_nograd0,
+      max_nograd0);
+  // The refinements remove a bias: each must make the fit better, not worse.
+  EXPECT_LE(rms_sym0, rms_nograd0);
+  EXPECT_LE(rms_nograd0, rms_plain0);
   // Issue target: corner refinement error <= 0.1 px.
   EXPECT_LE(rms_sym, 0.1);
   EXPECT_LE(rms_hilbert, 0.1);

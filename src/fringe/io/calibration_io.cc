@@ -1,6 +1,7 @@
 #include "fringe/io/calibration_io.h"
 
 #include "fringe/core/error.h"
+#include "fringe/io/float_tiff.h"
 #include "fringe/io/json_util.h"
 
 #include <Eigen/Dense>
@@ -372,6 +373,208 @@ void WriteCalibration(const Calibration& calibration, const std::filesystem::pat
     out = CalibrationToJson(calibration);
   } catch (const InvalidArgumentError& e) {
     throw InvalidArgumentError(path.string() + ": " + e.what());
+  }
+  WriteJsonFile(out, path);
+}
+
+std::string ReadCalibrationModel(const std::filesystem::path& path) {
+  const json root = ReadJsonFile(path);
+  const std::string top = path.string() + ":";
+  ExpectObject(root, path.string());
+  CheckFormatAndUnits(root, top);
+  const json* model = Find(root, "model");
+  return model == nullptr ? std::string("pinhole") : AsString(*model, KeyName(top, "model"));
+}
+
+const char* ToString(PhaseHeightMethod method) {
+  switch (method) {
+    case PhaseHeightMethod::kGeometry:
+      return "geometry";
+    case PhaseHeightMethod::kPerPixel:
+      return "per-pixel";
+    case PhaseHeightMethod::kInclinedPlane:
+      return "inclined-plane";
+  }
+  return "?";
+}
+
+PhaseHeightMethod ParsePhaseHeightMethod(const std::string& name) {
+  for (PhaseHeightMethod m : {PhaseHeightMethod::kGeometry,
+                              PhaseHeightMethod::kPerPixel,
+                              PhaseHeightMethod::kInclinedPlane}) {
+    if (name == ToString(m)) return m;
+  }
+  FRINGE_THROW(InvalidArgumentError) << "unknown phase-height method \"" << name
+                                     << "\" (expected geometry, per-pixel or inclined-plane)";
+}
+
+bool ReferencePlaneSystem::IsValid(std::string* why) const {
+  auto fail = [&](const std::string& m) {
+    if (why != nullptr) *why = m;
+    return false;
+  };
+  std::string sub;
+  if (!geometry.IsValid(&sub)) return fail("reference_plane: " + sub);
+  const cv::Size size(geometry.camera.width, geometry.camera.height);
+  if (!(fringe_periods >= 0 && std::isfinite(fringe_periods)))
+    return fail("phase_height.fringe.periods: must be finite and >= 0");
+  if (!reference_phase.empty() && reference_phase.size() != size)
+    return fail("reference_phase: size differs from the camera's");
+  if (method == PhaseHeightMethod::kPerPixel) {
+    if (maps.degree != 1 && maps.degree != 2) return fail("phase_height.degree: must be 1 or 2");
+    for (const cv::Mat_<float>* m : {&maps.a, &maps.b, &maps.c}) {
+      if (m->size() != size) return fail("phase_height.maps: a, b, c must have the camera's size");
+    }
+  }
+  if (method == PhaseHeightMethod::kInclinedPlane && !inclined.p.allFinite())
+    return fail("phase_height.p: must be finite");
+  if (method == PhaseHeightMethod::kInclinedPlane && !(inclined.p.head<3>().norm() > 0))
+    return fail("phase_height.p: p0, p1, p2 all zero");
+  return true;
+}
+
+ReferencePlaneSystem ReadReferencePlaneSystem(const std::filesystem::path& path) {
+  const json root = ReadJsonFile(path);
+  const std::string top = path.string() + ":";
+  ReferencePlaneSystem sys;
+  sys.geometry = ReferencePlaneFromJson(root, top);
+  const cv::Size size(sys.geometry.camera.width, sys.geometry.camera.height);
+  const std::filesystem::path folder = path.parent_path();
+  auto read_map = [&](const json& value, const std::string& name) {
+    const std::filesystem::path file = AsString(value, name);
+    const std::filesystem::path full = file.is_absolute() ? file : folder / file;
+    cv::Mat m = ReadFloatTiff(full, 1, name + " (a float32 TIFF map)");
+    if (m.size() != size) {
+      FRINGE_THROW(FormatError) << name << ": " << full.string() << " is " << m.cols << "x"
+                                << m.rows << " (expected the camera's " << size.width << "x"
+                                << size.height << ")";
+    }
+    return cv::Mat_<float>(m);
+  };
+  if (const json* ref = Find(root, "reference_phase")) {
+    sys.reference_phase = read_map(*ref, KeyName(top, "reference_phase"));
+  }
+  const json* ph = Find(root, "phase_height");
+  if (ph == nullptr) return sys;
+  const std::string phn = KeyName(top, "phase_height");
+  ExpectObject(*ph, phn);
+  const std::string method_name = KeyName(phn, "method");
+  try {
+    sys.method = ParsePhaseHeightMethod(AsString(Require(*ph, "method", phn), method_name));
+  } catch (const InvalidArgumentError& e) {
+    FRINGE_THROW(FormatError) << method_name << ": " << e.what();
+  }
+  if (const json* fringe = Find(*ph, "fringe")) {
+    const std::string fn = KeyName(phn, "fringe");
+    ExpectObject(*fringe, fn);
+    const std::string axis = AsString(Require(*fringe, "axis", fn), KeyName(fn, "axis"));
+    if (axis != "x" && axis != "y") {
+      FRINGE_THROW(FormatError) << KeyName(fn, "axis") << ": expected \"x\" or \"y\" (got \""
+                                << axis << "\")";
+    }
+    sys.fringe_axis = axis == "x" ? Axis::kX : Axis::kY;
+    sys.fringe_periods = AsFiniteNumber(Require(*fringe, "periods", fn), KeyName(fn, "periods"));
+    if (!(sys.fringe_periods > 0)) {
+      FRINGE_THROW(FormatError) << KeyName(fn, "periods") << ": must be > 0";
+    }
+  }
+  if (const json* fit = Find(*ph, "fit")) sys.fit = *fit;
+  if (const json* ms = Find(*ph, "min_sensitivity_rad_per_mm")) {
+    sys.min_sensitivity_rad_per_mm =
+        AsFiniteNumber(*ms, KeyName(phn, "min_sensitivity_rad_per_mm"));
+    if (sys.min_sensitivity_rad_per_mm < 0) {
+      FRINGE_THROW(FormatError) << KeyName(phn, "min_sensitivity_rad_per_mm") << ": must be >= 0";
+    }
+  }
+  switch (sys.method) {
+    case PhaseHeightMethod::kGeometry: {
+      if (const json* hm = Find(*ph, "height_model")) {
+        const std::string v = AsString(*hm, KeyName(phn, "height_model"));
+        if (v != "exact" && v != "classical") {
+          FRINGE_THROW(FormatError)
+              << KeyName(phn, "height_model") << ": expected \"exact\" or \"classical\" (got \""
+              << v << "\")";
+        }
+        sys.height_model = v == "exact" ? HeightModel::kExact : HeightModel::kClassical;
+      }
+      break;
+    }
+    case PhaseHeightMethod::kPerPixel: {
+      sys.maps.degree =
+          static_cast<int>(AsInteger(Require(*ph, "degree", phn), KeyName(phn, "degree")));
+      if (sys.maps.degree != 1 && sys.maps.degree != 2) {
+        FRINGE_THROW(FormatError) << KeyName(phn, "degree") << ": expected 1 or 2 (got "
+                                  << sys.maps.degree << ")";
+      }
+      const std::string mn = KeyName(phn, "maps");
+      const json& maps = Require(*ph, "maps", phn);
+      ExpectObject(maps, mn);
+      sys.maps.b = read_map(Require(maps, "b", mn), KeyName(mn, "b"));
+      if (sys.maps.degree == 2) {
+        sys.maps.a = read_map(Require(maps, "a", mn), KeyName(mn, "a"));
+        sys.maps.c = read_map(Require(maps, "c", mn), KeyName(mn, "c"));
+      } else {
+        sys.maps.a = cv::Mat_<float>(size, 0.f);
+        sys.maps.c = cv::Mat_<float>(size, 0.f);
+      }
+      break;
+    }
+    case PhaseHeightMethod::kInclinedPlane: {
+      const std::string pn = KeyName(phn, "p");
+      const json& p = Require(*ph, "p", phn);
+      ExpectArray(p, pn, 4);
+      for (int k = 0; k < 4; ++k) sys.inclined.p(k) = AsFiniteNumber(p[k], IndexName(pn, k));
+      sys.inclined.quadratic = sys.inclined.p(3) != 0.0;
+      break;
+    }
+  }
+  std::string why;
+  if (!sys.IsValid(&why)) FRINGE_THROW(FormatError) << top << " " << why;
+  return sys;
+}
+
+void WriteReferencePlaneSystem(const ReferencePlaneSystem& sys, const std::filesystem::path& path) {
+  std::string why;
+  if (!sys.IsValid(&why)) {
+    FRINGE_THROW(InvalidArgumentError)
+        << path.string() << ": refusing to write an invalid reference-plane calibration: " << why;
+  }
+  ordered_json out = ReferencePlaneToJson(sys.geometry);
+  const std::string stem = path.stem().string();
+  const std::filesystem::path folder = path.parent_path();
+  auto write_map = [&](const cv::Mat_<float>& m, const std::string& suffix) {
+    const std::string name = stem + suffix;
+    WriteFloatTiff(m, folder / name);
+    return name;
+  };
+  ordered_json ph;
+  ph["method"] = ToString(sys.method);
+  if (sys.fringe_periods > 0) {
+    ph["fringe"] = {{"axis", ToString(sys.fringe_axis)}, {"periods", sys.fringe_periods}};
+  }
+  switch (sys.method) {
+    case PhaseHeightMethod::kGeometry:
+      ph["height_model"] = sys.height_model == HeightModel::kExact ? "exact" : "classical";
+      break;
+    case PhaseHeightMethod::kPerPixel: {
+      ph["degree"] = sys.maps.degree;
+      ordered_json maps;
+      if (sys.maps.degree == 2) maps["a"] = write_map(sys.maps.a, "_phase_height_a.tiff");
+      maps["b"] = write_map(sys.maps.b, "_phase_height_b.tiff");
+      if (sys.maps.degree == 2) maps["c"] = write_map(sys.maps.c, "_phase_height_c.tiff");
+      ph["maps"] = std::move(maps);
+      break;
+    }
+    case PhaseHeightMethod::kInclinedPlane:
+      ph["p"] = {sys.inclined.p(0), sys.inclined.p(1), sys.inclined.p(2), sys.inclined.p(3)};
+      break;
+  }
+  if (sys.min_sensitivity_rad_per_mm > 0)
+    ph["min_sensitivity_rad_per_mm"] = sys.min_sensitivity_rad_per_mm;
+  if (!sys.fit.empty()) ph["fit"] = sys.fit;
+  out["phase_height"] = std::move(ph);
+  if (!sys.reference_phase.empty()) {
+    out["reference_phase"] = write_map(sys.reference_phase, "_reference_phase.tiff");
   }
   WriteJsonFile(out, path);
 }

@@ -6,6 +6,7 @@
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
+#include <cmath>
 #include <fstream>
 #include <iterator>
 
@@ -351,6 +352,84 @@ TEST(CalibrationIoTest, WritingAnInvalidCalibrationThrows) {
   EXPECT_THROW_MSG(WriteCalibration(MakeCalibration(), dir / "no_such_folder" / "c.json"),
                    IoError,
                    "cannot open for writing");
+}
+
+TEST(CalibrationIoTest, ReferencePlaneSystemsRoundTripWithTheirMaps) {
+  const auto dir = testing::TempDir();
+  ReferencePlaneSystem sys;
+  sys.geometry.camera.width = 8;
+  sys.geometry.camera.height = 6;
+  sys.geometry.camera.K << 10, 0, 3.5, 0, 10, 2.5, 0, 0, 1;
+  sys.method = PhaseHeightMethod::kPerPixel;
+  sys.maps.degree = 2;
+  cv::Mat_<float> ramp(6, 8);
+  for (int y = 0; y < 6; ++y)
+    for (int x = 0; x < 8; ++x) ramp(y, x) = 0.25f * x - 0.5f * y + 1e-3f;
+  sys.maps.a = ramp * 0.01;
+  sys.maps.b = ramp + 2.f;
+  sys.maps.c = ramp * -0.1;
+  sys.maps.b(1, 2) = NAN;  // not calibrated there
+  sys.reference_phase = ramp * 7.f;
+  sys.fringe_periods = 64;
+  sys.min_sensitivity_rad_per_mm = 0.125;
+  sys.fit["planes"] = nlohmann::ordered_json::array();
+  WriteReferencePlaneSystem(sys, dir / "cal.json");
+  EXPECT_TRUE(std::filesystem::exists(dir / "cal_phase_height_a.tiff"));
+  EXPECT_TRUE(std::filesystem::exists(dir / "cal_reference_phase.tiff"));
+  EXPECT_EQ(ReadCalibrationModel(dir / "cal.json"), "reference-plane");
+  const ReferencePlaneSystem back = ReadReferencePlaneSystem(dir / "cal.json");
+  EXPECT_EQ(back.method, PhaseHeightMethod::kPerPixel);
+  EXPECT_EQ(back.maps.degree, 2);
+  EXPECT_EQ(back.fringe_periods, 64);
+  EXPECT_EQ(back.min_sensitivity_rad_per_mm, 0.125);
+  for (const auto& [a, b] : {std::pair{&sys.maps.a, &back.maps.a},
+                             std::pair{&sys.maps.b, &back.maps.b},
+                             std::pair{&sys.maps.c, &back.maps.c},
+                             std::pair{&sys.reference_phase, &back.reference_phase}}) {
+    ASSERT_EQ(a->size(), b->size());
+    for (int y = 0; y < 6; ++y) {
+      for (int x = 0; x < 8; ++x) {
+        if (std::isnan((*a)(y, x))) {
+          EXPECT_TRUE(std::isnan((*b)(y, x)));
+        } else {
+          EXPECT_EQ((*a)(y, x), (*b)(y, x));  // float32 TIFFs are lossless
+        }
+      }
+    }
+  }
+  // Inclined-plane coefficients and the geometry method.
+  sys.method = PhaseHeightMethod::kInclinedPlane;
+  sys.inclined.p << 0.5, 1e-3, -2e-4, 0.0;
+  WriteReferencePlaneSystem(sys, dir / "inclined.json");
+  EXPECT_EQ(ReadReferencePlaneSystem(dir / "inclined.json").inclined.p, sys.inclined.p);
+  // The geometry-only file (no phase_height) reads as the exact model.
+  WriteReferencePlaneCalibration(sys.geometry, dir / "geometry.json");
+  EXPECT_EQ(ReadReferencePlaneSystem(dir / "geometry.json").method, PhaseHeightMethod::kGeometry);
+  EXPECT_EQ(ReadCalibrationModel(dir / "geometry.json"), "reference-plane");
+}
+
+TEST(CalibrationIoTest, ReferencePlaneSystemErrorsNameKeyAndFile) {
+  const auto dir = testing::TempDir();
+  ReferencePlaneSystem sys;
+  sys.geometry.camera.width = 4;
+  sys.geometry.camera.height = 3;
+  sys.geometry.camera.K << 10, 0, 1.5, 0, 10, 1, 0, 0, 1;
+  sys.method = PhaseHeightMethod::kPerPixel;
+  sys.maps.degree = 1;
+  sys.maps.a = cv::Mat_<float>(3, 4, 0.f);
+  sys.maps.b = cv::Mat_<float>(3, 4, 1.f);
+  sys.maps.c = cv::Mat_<float>(3, 4, 0.f);
+  WriteReferencePlaneSystem(sys, dir / "cal.json");
+  std::filesystem::remove(dir / "cal_phase_height_b.tiff");
+  EXPECT_THROW_MSG(ReadReferencePlaneSystem(dir / "cal.json"), IoError, "cal_phase_height_b.tiff");
+  nlohmann::json j = nlohmann::json::parse(std::ifstream(dir / "cal.json"));
+  j["phase_height"]["method"] = "magic";
+  std::ofstream(dir / "bad.json") << j.dump();
+  EXPECT_THROW_MSG(ReadReferencePlaneSystem(dir / "bad.json"), FormatError, "phase_height.method");
+  sys.maps.b = cv::Mat_<float>(2, 2, 1.f);  // wrong size
+  EXPECT_THROW_MSG(
+      WriteReferencePlaneSystem(sys, dir / "never.json"), InvalidArgumentError, "camera's size");
+  EXPECT_FALSE(std::filesystem::exists(dir / "never.json"));
 }
 
 }  // namespace
