@@ -25,7 +25,7 @@ expect_error() {  # expect_error "message substring" ARGS...
   printf '%s' "$err" | grep -qF -- "$want" || { echo "message \"$err\" lacks \"$want\""; return 1; }
 }
 
-for sub in patterns simulate reconstruct evaluate demo; do
+for sub in patterns simulate reconstruct evaluate demo calibrate calibrate-reference-plane; do
   check "help $sub" bash -c "\"$fringe\" $sub --help | grep -q Usage"
 done
 
@@ -56,6 +56,65 @@ for f in ('$work/eval.json', '$work/eval_ply.json'):
     if not ok: sys.exit(1)"
 check "ascii ply" "$fringe" -q reconstruct "$work/sim/scan.json" -o "$work/ascii.ply" --ascii
 check "ascii header" bash -c "head -c 100 \"$work/ascii.ply\" | grep -q 'format ascii 1.0'"
+
+# A reference-plane scanner (the half-sphere under a telecentric projector): planes at known
+# heights from its scene JSON, the phase-height calibration, then the object against its truth.
+rp="$work/rp"
+check "rp simulate template" "$fringe" -q simulate --scene half-sphere-collimated -o "$rp/template"
+check "rp scenes" python3 - "$rp" <<'PY'
+import json, sys
+root = sys.argv[1]
+scene = json.load(open(root + "/template/scene.json"))
+# Continuous fringes as in the paper (no projector-pixel staircase; blur needs the pixel grid).
+scene["projector"]["sampling"] = "analytic"
+scene["projector"]["blur_px"] = 0.0
+json.dump(scene, open(f"{root}/object.json", "w"))
+plane = [o for o in scene["objects"] if o["kind"] == "plane"][0]
+for name, h in [("ref", 0.0), ("h1", 1.0), ("h2", 2.0), ("h4", 4.5)]:
+    p = dict(plane)
+    p["center"] = [0.0, 0.0, 200.0 - h]  # the reference plane is at camera depth 200 mm
+    s = dict(scene)
+    s["objects"] = [p]
+    json.dump(s, open(f"{root}/{name}.json", "w"))
+cal = json.load(open(root + "/template/calibration.json"))
+R = cal["R"]
+# The light travels along the projector's +z axis (R^T e_z = third row of R), in the plane
+# frame (x, -y, -z); f0 = periods * m_x * R[0][0] / W_p on the plane.
+geo = {"format": "fringe-calibration/1", "units": "mm", "model": "reference-plane",
+       "camera": cal["camera"],
+       "reference_plane": {"R": [[1, 0, 0], [0, -1, 0], [0, 0, -1]], "camera_center": [0, 0, 200],
+                           "illumination": "collimated",
+                           "light_direction": [R[2][0], -R[2][1], -R[2][2]],
+                           "fringe_frequency_per_mm":
+                               64 * cal["projector"]["K"][0][0] * R[0][0] / cal["projector"]["width"]}}
+json.dump(geo, open(root + "/rig.json", "w"), indent=1)
+PY
+for n in object ref h1 h2 h4; do
+  check "rp simulate $n" "$fringe" -q simulate --scene "$rp/$n.json" -o "$rp/$n"
+done
+check "rp calibrate" "$fringe" -q calibrate-reference-plane --geometry "$rp/rig.json" \
+  --reference "$rp/ref/scan.json" --plane 1:"$rp/h1/scan.json" --plane 2:"$rp/h2/scan.json" \
+  --plane 4.5:"$rp/h4/scan.json" --method quadratic -o "$rp/cal.json"
+check "rp maps" test -f "$rp/cal_phase_height_a.tiff" -a -f "$rp/cal_reference_phase.tiff"
+check "rp reconstruct" "$fringe" -q reconstruct "$rp/object/scan.json" --calibration "$rp/cal.json" \
+  -o "$rp/cloud.ply" --xyz-map "$rp/xyz.tiff" --report "$rp/rec.json"
+check "rp evaluate" "$fringe" -q evaluate "$rp/xyz.tiff" --truth "$rp/object/truth" --report "$rp/eval.json"
+# Target (DESIGN §4, intraoral paper): RMS 0.001-0.003 mm on the half-sphere; the band around
+# the camera ray parallel to the light (~14 % of the field) is not measured.
+check "rp accuracy" python3 -c "
+import json,sys
+r=json.load(open('$rp/eval.json')); print('reference-plane rms', r['rms_mm'], 'completeness', r['completeness'])
+sys.exit(0 if r['rms_mm'] < 0.003 and r['completeness'] > 0.85 else 1)"
+check "rp polynomial carrier" "$fringe" -q reconstruct "$rp/object/scan.json" \
+  --calibration "$rp/cal.json" --carrier polynomial -o "$rp/cloud_ppmp.ply"
+check "rp bad plane" expect_error "--plane" calibrate-reference-plane --geometry "$rp/rig.json" \
+  --reference "$rp/ref/scan.json" --plane one:"$rp/h1/scan.json" -o "$rp/x.json"
+check "rp too few planes" expect_error "at least 3" calibrate-reference-plane \
+  --geometry "$rp/rig.json" --reference "$rp/ref/scan.json" --plane 1:"$rp/h1/scan.json" \
+  --method quadratic -o "$rp/x.json"
+check "rp wrong geometry" expect_error "model" calibrate-reference-plane \
+  --geometry "$rp/template/calibration.json" --reference "$rp/ref/scan.json" \
+  --plane 1:"$rp/h1/scan.json" -o "$rp/x.json"
 
 # The real capture reconstructs with the default options.
 if [ -f "$data/slmaster-mono/scan.json" ]; then

@@ -4,6 +4,7 @@
 #include "fringe/core/error.h"
 #include "fringe/core/progress.h"
 #include "fringe/pipeline/jobs.h"
+#include "fringe/pipeline/reference_plane_job.h"
 
 #include <CLI/CLI.hpp>
 #include <spdlog/spdlog.h>
@@ -225,6 +226,25 @@ int main(int argc, char** argv) {
                         no_response,
                         "the patterns were pre-distorted: do not correct the phase for the "
                         "calibration's projector response");
+  std::string reference_scan;
+  reconstruct->add_option("--reference",
+                          reference_scan,
+                          "reference-plane calibrations: scan.json of the bare reference plane "
+                          "(default: the calibration's reference_phase)");
+  reconstruct
+      ->add_option("--carrier",
+                   reconstruct_job.carrier,
+                   "reference-plane calibrations: carrier removal: reference, plane, slope, "
+                   "polynomial (P-PMP) or spectrum (plane and polynomial fit the bare plane "
+                   "around the object)")
+      ->check(CLI::IsMember({"reference", "plane", "slope", "polynomial", "spectrum"}))
+      ->capture_default_str();
+  reconstruct
+      ->add_option("--fringe-axis",
+                   reconstruct_job.fringe_axis,
+                   "reference-plane calibrations: the fringe-coding axis, x or y")
+      ->check(CLI::IsMember({"x", "y"}))
+      ->capture_default_str();
   reconstruct->add_flag("--ascii", ascii, "write ASCII PLY instead of binary");
   reconstruct->add_flag("--no-normals", no_normals, "leave normals out of the PLY");
 
@@ -276,6 +296,75 @@ int main(int argc, char** argv) {
   calibrate_gamma->add_option("--lut-size", gamma_job.lut_size, "response samples (0: power law)")
       ->capture_default_str();
 
+  // calibrate-reference-plane
+  fringe::CalibrateReferencePlaneJob rp_job;
+  std::string rp_geometry, rp_reference, rp_inclined, rp_point, rp_normal, rp_out;
+  std::string rp_method = "linear", rp_axis = "x";
+  std::vector<std::string> rp_planes;
+  CLI::App* calibrate_rp = app.add_subcommand(
+      "calibrate-reference-plane",
+      "phase-height calibration of a reference-plane scanner from captures of the reference "
+      "plane and of planes at known heights (or one inclined plane)");
+  calibrate_rp->footer(
+      "Examples:\n"
+      "  fringe calibrate-reference-plane --geometry rig.json --reference ref/scan.json \\\n"
+      "      --plane 1:h1/scan.json --plane 2:h2/scan.json --plane 3:h3/scan.json \\\n"
+      "      --method quadratic -o cal.json\n"
+      "  fringe calibrate-reference-plane --geometry rig.json --reference ref/scan.json \\\n"
+      "      --inclined tilt/scan.json --inclined-point 0,0,2 --inclined-normal 0.1,0,1 \\\n"
+      "      --method inclined -o cal.json\n"
+      "Then: fringe reconstruct object/scan.json --calibration cal.json -o cloud.ply");
+  calibrate_rp
+      ->add_option("--geometry",
+                   rp_geometry,
+                   "\"model\": \"reference-plane\" file: the camera, its pose above the plane, the "
+                   "nominal illumination (docs/formats.md)")
+      ->required()
+      ->check(CLI::ExistingFile);
+  calibrate_rp->add_option("--reference", rp_reference, "scan.json of the bare reference plane")
+      ->required()
+      ->check(CLI::ExistingFile);
+  calibrate_rp->add_option("--plane",
+                           rp_planes,
+                           "HEIGHT:SCAN.json, a plane parallel to the reference at HEIGHT mm "
+                           "towards the camera (repeat; the samples of linear/quadratic, checks "
+                           "of the other methods)");
+  calibrate_rp->add_option("--inclined", rp_inclined, "scan.json of one inclined plane")
+      ->check(CLI::ExistingFile);
+  calibrate_rp->add_option(
+      "--inclined-point", rp_point, "a point of the inclined plane, x,y,z mm, plane frame");
+  calibrate_rp->add_option(
+      "--inclined-normal", rp_normal, "the inclined plane's normal nx,ny,nz, plane frame");
+  calibrate_rp
+      ->add_option("--method",
+                   rp_method,
+                   "linear (per pixel Z = K dPhi), quadratic (per pixel Z = a dPhi^2 + b dPhi + "
+                   "c), inclined, inclined-quadratic (one inclined plane + calibrated camera), "
+                   "geometry (the exact model of --geometry; stores the reference phase)")
+      ->check(CLI::IsMember({"linear", "quadratic", "inclined", "inclined-quadratic", "geometry"}))
+      ->capture_default_str();
+  calibrate_rp->add_option("--axis", rp_axis, "fringe-coding axis of the scans: x or y")
+      ->check(CLI::IsMember({"x", "y"}))
+      ->capture_default_str();
+  calibrate_rp
+      ->add_option("--min-modulation",
+                   rp_job.min_modulation_8bit,
+                   "fringe modulation threshold, 8-bit grey levels (scaled for 16-bit)")
+      ->capture_default_str();
+  calibrate_rp
+      ->add_option("--min-sensitivity",
+                   rp_job.min_sensitivity_fraction,
+                   "pixels whose height sensitivity dPhi/dh is below this fraction of the median "
+                   "are not measured (near the camera ray parallel to the light)")
+      ->check(CLI::Range(0.0, 0.99))
+      ->capture_default_str();
+  calibrate_rp
+      ->add_option("-o,--output",
+                   rp_out,
+                   "fringe-calibration/1 to write (per-pixel maps and the reference phase as "
+                   "float TIFFs beside it)")
+      ->required();
+
   // demo
   fringe::DemoJob demo_job;
   std::string demo_out = "demo-out";
@@ -288,8 +377,14 @@ int main(int argc, char** argv) {
   demo_flags.Add(demo);
 
   bool json = false;
-  for (CLI::App* sub :
-       {patterns, simulate, reconstruct, evaluate, calibrate, calibrate_gamma, demo}) {
+  for (CLI::App* sub : {patterns,
+                        simulate,
+                        reconstruct,
+                        evaluate,
+                        calibrate,
+                        calibrate_gamma,
+                        calibrate_rp,
+                        demo}) {
     sub->add_flag("--json", json, "print the full JSON summary");
   }
 
@@ -336,6 +431,7 @@ int main(int argc, char** argv) {
       reconstruct_job.options.spatial.method = fringe::ParseSpatialMethod(spatial_method);
       reconstruct_job.options.repair_fringe_orders = majority_repair;
       reconstruct_job.options.use_both_axes = both_axes;
+      reconstruct_job.reference_scan = reference_scan;
       Print(fringe::RunReconstructJob(reconstruct_job, progress), json);
     } else if (*evaluate) {
       evaluate_job.cloud = eval_cloud;
@@ -363,6 +459,50 @@ int main(int argc, char** argv) {
       gamma_job.calibration = gamma_calib;
       gamma_job.output = gamma_out;
       Print(fringe::RunCalibrateGammaJob(gamma_job, progress), true);
+    } else if (*calibrate_rp) {
+      rp_job.geometry = rp_geometry;
+      rp_job.reference = rp_reference;
+      rp_job.inclined = rp_inclined;
+      rp_job.output = rp_out;
+      rp_job.method = fringe::ParsePhaseHeightFit(rp_method);
+      rp_job.axis = rp_axis == "y" ? Axis::kY : Axis::kX;
+      for (const std::string& plane : rp_planes) {
+        const size_t colon = plane.find(':');
+        double height = NAN;
+        if (colon != std::string::npos) {
+          try {
+            size_t used = 0;
+            height = std::stod(plane.substr(0, colon), &used);
+            if (used != colon) height = NAN;
+          } catch (const std::exception&) {
+          }
+        }
+        if (!std::isfinite(height) || colon + 1 >= plane.size()) {
+          FRINGE_THROW(fringe::InvalidArgumentError)
+              << "--plane \"" << plane << "\": expected HEIGHT_MM:SCAN.json, e.g. 2.5:h2/scan.json";
+        }
+        const std::string scan = plane.substr(colon + 1);
+        if (!std::filesystem::exists(scan)) {
+          FRINGE_THROW(fringe::IoError) << "--plane " << plane << ": " << scan << " not found";
+        }
+        rp_job.planes.emplace_back(height, scan);
+      }
+      auto vector3 = [](const std::string& text, const char* flag) {
+        const std::vector<double> v = fringe::ParseNumberList(text, flag);
+        if (v.size() != 3) {
+          FRINGE_THROW(fringe::InvalidArgumentError)
+              << flag << " \"" << text << "\": expected three numbers x,y,z";
+        }
+        return Eigen::Vector3d(v[0], v[1], v[2]);
+      };
+      if (!rp_point.empty()) rp_job.inclined_point = vector3(rp_point, "--inclined-point");
+      if (!rp_normal.empty()) rp_job.inclined_normal = vector3(rp_normal, "--inclined-normal");
+      const nlohmann::json summary = fringe::RunCalibrateReferencePlaneJob(rp_job, progress);
+      if (json) {
+        std::cout << summary.dump(2) << "\n";
+      } else {
+        std::cout << summary["summary"].get<std::string>();
+      }
     } else if (*demo) {
       demo_job.output = demo_out;
       demo_job.set = demo_flags.ToOptions();

@@ -1,5 +1,5 @@
 fringe_add_module(NAME pipeline
-  SOURCES scan_plan.cc decode_pass.cc reconstruct.cc jobs.cc
+  SOURCES scan_plan.cc decode_pass.cc reconstruct.cc jobs.cc reference_plane_job.cc
   PUBLIC_DEPS fringe::phase fringe::unwrap fringe::geometry fringe::io fringe::sim fringe::calib
               fringe::eval
               nlohmann_json::nlohmann_json

@@ -11,6 +11,7 @@
 #include "fringe/io/preview.h"
 #include "fringe/io/scan.h"
 #include "fringe/phase/gamma.h"
+#include "fringe/pipeline/reference_plane_job.h"
 #include "fringe/sim/scene.h"
 #include "fringe/sim/simulator.h"
 
@@ -213,6 +214,22 @@ nlohmann::json PhaseJson(const ScanPlan& plan, const Reconstruction& r) {
 
 nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallback& progress) {
   const auto start = std::chrono::steady_clock::now();
+  {
+    // A reference-plane system has its own phase-to-height chain.
+    fs::path calibration = job.calibration;
+    if (calibration.empty()) {
+      const ScanManifest manifest = ReadScanManifest(job.scan);
+      if (!manifest.calibration.empty()) {
+        calibration = manifest.calibration.is_absolute()
+                          ? manifest.calibration
+                          : job.scan.parent_path() / manifest.calibration;
+      }
+    }
+    if (!calibration.empty() && fs::exists(calibration) &&
+        ReadCalibrationModel(calibration) == "reference-plane") {
+      return RunReferencePlaneReconstructJob(job, calibration, progress);
+    }
+  }
   const Scan scan = LoadScan(job.scan, job.calibration, progress);
   std::vector<PatternSpec> patterns;
   for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
@@ -293,8 +310,12 @@ nlohmann::json RunEvaluateJob(const EvaluateJob& job, const ProgressCallback& pr
   FRINGE_CHECK(xyz.size() == truth.xyz.size())
       << job.cloud.string() << ": map size " << xyz.cols << "x" << xyz.rows
       << " differs from the ground truth's " << truth.xyz.cols << "x" << truth.xyz.rows;
-  const cv::Mat_<float> predicted =
-      PredictRangeSigma(reconstructor, truth.xyz, truth.modulation, truth.noise_sigma_dn);
+  // The noise prediction needs the pinhole triangulator's range derivative; a telecentric
+  // projector has none yet: its figures come without the prediction.
+  cv::Mat_<float> predicted;
+  if (scan.calibration.projector_lens == ProjectorLens::kPinhole) {
+    predicted = PredictRangeSigma(reconstructor, truth.xyz, truth.modulation, truth.noise_sigma_dn);
+  }
   EvaluationOptions options;
   options.gross_outlier_mm = job.gross_outlier_mm;
   const EvaluationReport evaluation = Evaluate(xyz, {}, truth, predicted, options);

@@ -32,7 +32,7 @@ struct SimulateJob {
   int bit_depth = 0;             ///< 0: the scene's own; else 8 or 16.
   long seed = -1;                ///< < 0: the scene's own.
   int camera_width = 0;          ///< > 0: rescale the scene's camera to this width.
-  int poses = 12;                ///< scene "calibration-board": board poses to capture.
+  int poses = 24;                ///< scene "calibration-board": board poses to capture.
   // Overrides of the scene's optics and sensor (unset: the scene's own).
   int samples_per_pixel = 0;       ///< camera supersampling (a square: 1, 4, 9, ...).
   std::string noise_model;         ///< "gaussian" or "physical".
@@ -60,8 +60,17 @@ struct ReconstructJob {
   std::filesystem::path report;    ///< JSON; empty: none.
   std::filesystem::path previews;  ///< folder for PNG previews; empty: none.
   ReconstructOptions options;
+  // Reference-plane calibrations ("model": "reference-plane") only:
+  /// scan.json of the bare reference plane; empty: the calibration's "reference_phase".
+  std::filesystem::path reference_scan;
+  /// Carrier removal: reference, plane, slope, polynomial (P-PMP) or spectrum
+  /// (geometry/reference_plane.h RemoveCarrier); the fits exclude the object robustly.
+  std::string carrier = "reference";
+  std::string fringe_axis = "x";  ///< the fringe-coding axis of the scan: x or y.
 };
-/// Returns the report (also written to job.report when set).
+/// Returns the report (also written to job.report when set). A calibration whose model is
+/// "reference-plane" is reconstructed by RunReferencePlaneReconstructJob
+/// (reference_plane_job.h).
 nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallback& progress = {});
 
 /// `fringe evaluate`: a reconstruction against the ground truth of a simulated scan.
