@@ -111,6 +111,42 @@ TEST(OrderGrowthTest, TemporalEstimatesMustAgree) {
   }
 }
 
+// A band at the validity threshold: finest phase noise σ_φ = 0.25 rad (4-step, B ≈ 3 σ_I)
+// and temporal estimates whose own decision noise is s = 2 rad (they are in the band because
+// the confidence test rejected them), so about 12 % of them name a wrong order
+// (erfc(π/(√2·s)) = 0.12). A grown order is wrong only if every direction's prediction and
+// the temporal estimate fail together: a wrong k needs |d| > 2π - 1 rad in each direction,
+// 8.6 σ of d (σ_d = sqrt(6)·σ_φ = 0.61 rad), so none may be wrong.
+TEST(OrderGrowthTest, LowModulationBandWithNoisyTemporalEstimates) {
+  auto rng = testing::TestRng();
+  Maps m = MakeMaps(0.25, 40, 46, 1e9, 0.0, &rng);
+  std::normal_distribution<double> temporal_noise(0.0, 2.0);
+  std::vector<int> candidates;
+  std::vector<float> estimates;
+  long wrong_estimates = 0;
+  for (int y = 0; y < 80; ++y) {
+    for (int x = 40; x < 46; ++x) {
+      // A temporal estimate is the wrapped phase plus the order its noisy decision picked.
+      const double order =
+          std::round((Truth(y, x) + temporal_noise(rng) - m.wrapped(y, x)) / kTwoPi);
+      const double estimate = m.wrapped(y, x) + kTwoPi * order;
+      wrong_estimates += std::abs(estimate - Truth(y, x)) > std::numbers::pi ? 1 : 0;
+      candidates.push_back(y * 100 + x);
+      estimates.push_back(static_cast<float>(estimate));
+    }
+  }
+  const long added = GrowFringeOrders(m.wrapped, &candidates, &estimates, &m.absolute, &m.valid);
+  long wrong = 0;
+  for (int y = 0; y < 80; ++y)
+    for (int x = 40; x < 46; ++x)
+      if (m.valid(y, x)) wrong += std::abs(m.absolute(y, x) - Truth(y, x)) > std::numbers::pi;
+  EXPECT_GT(wrong_estimates, 0);  // the check is exercised
+  EXPECT_EQ(wrong, 0);
+  // Each pixel passes the temporal check with P = 0.88 and each direction's 1-rad check with
+  // P = 0.90: at least half of the band (480 pixels) must be grown.
+  EXPECT_GE(added, 240);
+}
+
 // The list interface decides exactly as the mask interface, and hands back the candidates
 // it did not add.
 TEST(OrderGrowthTest, CandidateListEqualsMask) {
