@@ -207,6 +207,12 @@ int main(int argc, char** argv) {
   reconstruct->add_option("--max-point-noise",
                           reconstruct_job.options.max_point_sigma_mm,
                           "drop points whose predicted depth noise exceeds this, mm (0 = keep)");
+  reconstruct
+      ->add_option("--max-gross-fraction",
+                   reconstruct_job.options.max_gross_fraction,
+                   "drop the noisiest points until the expected fraction of points more than "
+                   "1 mm off is at most this (0 = keep)")
+      ->capture_default_str();
   reconstruct->add_option("--noise-sigma",
                           reconstruct_job.options.noise_sigma,
                           "sensor noise per sample, grey levels (default: measured)");

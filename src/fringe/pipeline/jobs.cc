@@ -280,6 +280,8 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
       {"order_outliers", r.order_outliers},
       {"grown_pixels", r.grown_pixels},
       {"noisy_points", r.noisy_points},
+      {"budget_points", r.budget_points},
+      {"expected_gross", r.expected_gross},
       {"depth", DepthJson(r)},
       {"times", TimesJson(r.times)},
       {"wall_ms",

@@ -13,6 +13,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <numbers>
 #include <sstream>
@@ -243,6 +244,13 @@ bool ReconstructOptions::IsValid(std::string* why) const {
   if (!std::isfinite(noise_sigma)) return fail("noise_sigma must be finite");
   if (!(max_point_sigma_mm >= 0.0) || !std::isfinite(max_point_sigma_mm)) {
     return fail("max_point_sigma_mm must be finite and >= 0");
+  }
+  if (!(max_gross_fraction >= 0.0 && max_gross_fraction < 1.0)) {
+    return fail("max_gross_fraction must be in [0, 1)");
+  }
+  if (!(gross_mm > 0.0) || !std::isfinite(gross_mm)) return fail("gross_mm must be finite and > 0");
+  if (!(growth_min_modulation_factor >= 1.0) || !std::isfinite(growth_min_modulation_factor)) {
+    return fail("growth_min_modulation_factor must be finite and >= 1");
   }
   if (!(unwrap_confidence >= 0.0) || !std::isfinite(unwrap_confidence)) {
     return fail("unwrap_confidence must be finite and >= 0");
@@ -499,11 +507,13 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   const float limit = ConfidenceLimit(out->noise_sigma, options_.unwrap_confidence);
   // Growth candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
   // s = sqrt(2/N)·σ_I and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; and at least
-  // 3x the validity threshold, since grown pixels keep the noise of their own B.
+  // MinModulationFactor() × the validity threshold (grown pixels keep the noise of their own
+  // B, unless a gross budget drops those that would be gross outliers).
   const double finest_steps =
       static_cast<double>(plan_.sinusoids[primary.finest_group].images.size());
-  const float min_b = static_cast<float>(std::max(
-      5.0 * std::sqrt(2.0 / finest_steps) * out->noise_sigma, 3.0 * phase_options.min_modulation));
+  const float min_b =
+      static_cast<float>(std::max(5.0 * std::sqrt(2.0 / finest_steps) * out->noise_sigma,
+                                  MinModulationFactor() * phase_options.min_modulation));
 
   std::vector<int> candidates;
   std::vector<float> temporal;
@@ -604,7 +614,7 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
         // tolerated, see GrayCodeOptions); the option is the floor in 8-bit grey levels.
         GrayCodeOptions gray_options = options_.gray;
         gray_options.min_contrast = static_cast<float>(
-            std::max(options_.gray.min_contrast * full_scale / 255.0, 2.5 * out->noise_sigma));
+            std::max(GrayContrastFloor() * full_scale / 255.0, 2.5 * out->noise_sigma));
         out->gray = DecodeGrayCode(bits, inverted, threshold, gray_options);
         const WrappedLevel level{
             finest.phase, finest.valid, plan_.sinusoids[axis.finest_group].periods};
@@ -618,7 +628,7 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
                            std::sqrt(2.0 / static_cast<double>(
                                                plan_.sinusoids[axis.finest_group].images.size())) *
                            out->noise_sigma,
-                       3.0 * phase_options.min_modulation));
+                       MinModulationFactor() * phase_options.min_modulation));
       // Spatial unwrapping decides no per-pixel order from noisy phases: no confidence test.
       if (axis.method != UnwrapMethod::kSpatial) {
         out->low_confidence_pixels = ApplyUnwrapConfidence(
@@ -718,6 +728,14 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
     out->noisy_points = dropped;
     points -= dropped;
   }
+  out->budget_points = 0;
+  out->expected_gross = 0.0;
+  if (options_.max_gross_fraction > 0.0 && triangulator_ && out->noise_sigma > 0.0) {
+    DropForGrossBudget(
+        single_pass != nullptr ? out->modulation : out->groups[primary.finest_group].modulation,
+        out,
+        &points);
+  }
   out->times.triangulate_ms = MsSince(t);
   bar.Advance();
 
@@ -731,6 +749,81 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   out->points = points.load();
   out->times.total_ms = MsSince(start);
   bar.Advance();
+}
+
+// The gross-outlier budget (ReconstructOptions::max_gross_fraction). σ_r = |dr/du|·k/B with
+// k = (extent/periods)·sqrt(2/N)·σ_I/(2π). |dr/du| depends on the camera ray and the range
+// only, not on the surface, so it varies smoothly over the image: its maximum over a 16-pixel
+// grid of the points, doubled, bounds it, and only points with B < 6·k·2·max|dr/du|/gross_mm
+// can have σ_r > gross_mm/6 (a gross probability erfc(6/√2) = 2e-9 or more). Those few (the
+// dim, grazing ones) get their exact σ_r; the riskiest are dropped first while the expected
+// gross fraction exceeds the budget.
+void Reconstructor::DropForGrossBudget(const cv::Mat_<float>& modulation,
+                                       Reconstruction* out,
+                                       std::atomic<long>* points) const {
+  const SinusoidGroup& finest = plan_.sinusoids[plan_.PrimaryAxis().finest_group];
+  const double k = primary_extent() / finest.periods / (2.0 * std::numbers::pi) *
+                   std::sqrt(2.0 / static_cast<double>(finest.images.size())) * out->noise_sigma;
+  const double gross = options_.gross_mm;
+  const float nan = std::numeric_limits<float>::quiet_NaN();
+  const int rows = out->xyz.rows, cols = out->xyz.cols;
+  constexpr int kGrid = 16;
+  cv::Mat_<cv::Vec3f> probe(out->xyz.size(), cv::Vec3f(nan, nan, nan));
+  for (int y = 0; y < rows; y += kGrid) {
+    for (int x = 0; x < cols; x += kGrid) {
+      if (out->valid(y, x)) probe(y, x) = out->xyz(y, x);
+    }
+  }
+  double max_derivative = 0.0;
+  {
+    const cv::Mat_<float> d = triangulator_->RangeDerivative(probe);
+    for (int y = 0; y < rows; y += kGrid) {
+      for (int x = 0; x < cols; x += kGrid) {
+        if (std::isfinite(d(y, x)))
+          max_derivative = std::max(max_derivative, std::abs(1.0 * d(y, x)));
+      }
+    }
+  }
+  if (!(max_derivative > 0.0)) return;
+  const float b_screen = static_cast<float>(6.0 * k * 2.0 * max_derivative / gross);
+  std::vector<int> dim;
+  probe.setTo(cv::Vec3f(nan, nan, nan));
+  for (int y = 0; y < rows; ++y) {
+    const uint8_t* v = out->valid[y];
+    const float* b = modulation[y];
+    for (int x = 0; x < cols; ++x) {
+      if (v[x] && b[x] < b_screen) {
+        dim.push_back(y * cols + x);
+        probe(y, x) = out->xyz(y, x);
+      }
+    }
+  }
+  if (dim.empty()) return;
+  const cv::Mat_<float> d = triangulator_->RangeDerivative(probe);
+  // (probability of a > gross_mm error, flat index) of the points that can be gross.
+  std::vector<std::pair<double, int>> risky;
+  double expected = 0.0;
+  for (int index : dim) {
+    const int y = index / cols, x = index % cols;
+    const double sigma = std::abs(1.0 * d(y, x)) * k / modulation(y, x);
+    if (!(sigma > gross / 6.0)) continue;
+    risky.emplace_back(std::erfc(gross / (std::sqrt(2.0) * sigma)), index);
+    expected += risky.back().first;
+  }
+  std::sort(risky.begin(), risky.end(), std::greater<>());
+  long kept = points->load();
+  size_t next = 0;
+  while (next < risky.size() && expected > options_.max_gross_fraction * kept) {
+    const int index = risky[next].second;
+    out->valid(index / cols, index % cols) = 0;
+    out->xyz(index / cols, index % cols) = cv::Vec3f(nan, nan, nan);
+    expected -= risky[next].first;
+    --kept;
+    ++next;
+  }
+  out->budget_points = static_cast<long>(next);
+  *points -= static_cast<long>(next);
+  out->expected_gross = std::max(expected, 0.0);
 }
 
 // One frequency unwrapped spatially, each connected region made absolute by the marker line

@@ -23,6 +23,7 @@
 
 #include <opencv2/core.hpp>
 
+#include <atomic>
 #include <memory>
 #include <span>
 #include <string>
@@ -87,6 +88,25 @@ struct ReconstructOptions {
   /// noise is what the law predicts, but at grazing illumination it can exceed a scanner's
   /// outlier limit.
   double max_point_sigma_mm = 0.0;
+  /// > 0: the gross-outlier budget. With Gaussian errors of the predicted σ_r (as for
+  /// max_point_sigma_mm, with the measured B), a point is more than `gross_mm` off with
+  /// probability erfc(gross_mm/(√2·σ_r)); points are dropped in order of decreasing σ_r until
+  /// the expected fraction of such points among those kept is at most this: the fewest drops
+  /// that meet it (grazing, dim pixels go first). With a budget, the growth candidates and the
+  /// Gray-code contrast use their noise limits alone (5·sqrt(2/N)·σ_I and 2.5 σ_I, see
+  /// growth_min_modulation_factor and gray), since the budget drops the noisy points they
+  /// add. DESIGN §4 asks for 1e-5 at 1 mm on the virtual scanner; pass about half of it
+  /// (5e-6): the measured B is noisy, and the points kept near the cut are those whose B came
+  /// out high (there the gross count is 1.5-2x the estimate). A scanner whose ordinary noise
+  /// is a fair fraction of gross_mm loses most of its points: 0 (default) keeps every point.
+  /// Ignored for a telecentric projector and without a σ_I (FTP, 2+1).
+  double max_gross_fraction = 0.0;
+  double gross_mm = 1.0;  ///< the distance of max_gross_fraction, mm; > 0. Default 1.
+  /// Without a gross budget, growth candidates (pixels dropped by the confidence test) need a
+  /// finest modulation above this multiple of the validity threshold (and above
+  /// 5·sqrt(2/N)·σ_I, which keeps pure noise out), since grown pixels keep the noise of their
+  /// own B; >= 1. With max_gross_fraction > 0 the multiple is 1. Default 3.
+  double growth_min_modulation_factor = 3.0;
   /// With both axes decoded, triangulate from column and row by least squares (slower)
   /// instead of from the column alone.
   bool use_both_axes = false;
@@ -137,6 +157,8 @@ struct Reconstruction {
   long order_outliers = 0;         ///< invalidated as unconfirmed fringe orders.
   long grown_pixels = 0;           ///< fringe orders taken from neighbours.
   long noisy_points = 0;           ///< dropped by max_point_sigma_mm.
+  long budget_points = 0;          ///< dropped by max_gross_fraction.
+  double expected_gross = 0.0;     ///< expected points > gross_mm off among those kept.
   StageTimes times;
   long points = 0;
   int bit_depth = 8;
@@ -177,6 +199,19 @@ class Reconstructor {
                         const AxisPlan& axis,
                         Reconstruction* out,
                         UnwrappedPhase* result) const;
+  /// The multiple of the validity threshold growth candidates need, and the Gray-code
+  /// contrast floor (8-bit grey levels): the options', or 1 and 0 with a gross budget.
+  double MinModulationFactor() const {
+    return options_.max_gross_fraction > 0.0 ? 1.0 : options_.growth_min_modulation_factor;
+  }
+  double GrayContrastFloor() const {
+    return options_.max_gross_fraction > 0.0 ? 0.0 : options_.gray.min_contrast;
+  }
+  /// Drops the points of largest predicted noise while the expected fraction of gross
+  /// outliers exceeds options.max_gross_fraction (see reconstruct.cc).
+  void DropForGrossBudget(const cv::Mat_<float>& modulation,
+                          Reconstruction* out,
+                          std::atomic<long>* points) const;
   void CheckFringeOrders(const cv::Mat_<float>& wrapped,
                          UnwrappedPhase* result,
                          std::vector<int>* candidates,

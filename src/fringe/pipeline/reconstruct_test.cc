@@ -89,6 +89,50 @@ INSTANTIATE_TEST_SUITE_P(
 // The single pass (decode_pass.h) and the stage-by-stage path compute the same thing: every
 // point equal to float rounding (the same float operations in the same order; 1e-4 mm
 // allows for a different order of the last additions), the same validity and counters.
+// The gross-outlier budget: 3-step x {16, 1} at σ = 1 DN has ~0.1 mm noise and Gaussian
+// tails beyond 1 mm at ~1e-3 of the points; with max_gross_fraction the noisiest points go
+// first until the expected count is within the budget. Checked against the ground truth: the
+// realised gross fraction meets DESIGN §4's 1e-5 (the budget is 5e-6 because the measured B
+// is noisy, see reconstruct.h), RMS stays at the bound and only the dim points are dropped.
+TEST(ReconstructTest, GrossOutlierBudgetDropsTheNoisiestPoints) {
+  const Scene scene = SmallScene("demo", 640, 1.0);
+  PatternSetOptions set;
+  set.periods = {16, 1};
+  set.steps = 3;
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+  ReconstructOptions budget_options;
+  budget_options.max_gross_fraction = 5e-6;
+  const Reconstructor plain(scene.calibration, patterns);
+  const Reconstructor budget(scene.calibration, patterns, budget_options);
+  Reconstruction a, b;
+  plain.Reconstruct(sim.images, &a);
+  budget.Reconstruct(sim.images, &b);
+  const cv::Mat_<float> predicted =
+      PredictRangeSigma(plain, sim.truth.xyz, sim.truth.modulation, sim.truth.noise_sigma_dn);
+  const EvaluationReport ea = Evaluate(a.xyz, a.valid, sim.truth, predicted);
+  const EvaluationReport eb = Evaluate(b.xyz, b.valid, sim.truth, predicted);
+  std::cout << "no budget: " << ea.BriefReport() << "\nbudget 5e-6: " << eb.BriefReport() << " ("
+            << b.budget_points << " dropped, " << b.expected_gross << " expected)\n";
+  EXPECT_EQ(a.budget_points, 0);
+  EXPECT_GT(ea.gross_outlier_fraction, 1e-5);  // the case needs the budget
+  EXPECT_GT(b.budget_points, 0);
+  EXPECT_LE(b.expected_gross, 5e-6 * static_cast<double>(b.points) + 1e-9);
+  EXPECT_LE(eb.gross_outlier_fraction, 1e-5);
+  EXPECT_LE(eb.rms_over_predicted, 1.05);
+  // The dropped points are the dim ones: the completeness loss is the price, not a collapse.
+  EXPECT_GE(eb.completeness, 0.95);
+  for (int y = 0; y < b.valid.rows; ++y)
+    for (int x = 0; x < b.valid.cols; ++x)
+      ASSERT_EQ(b.valid(y, x) != 0, std::isfinite(b.xyz(y, x)[2]));
+  // Options are checked.
+  ReconstructOptions bad;
+  bad.max_gross_fraction = 1.0;
+  std::string why;
+  EXPECT_FALSE(bad.IsValid(&why));
+  EXPECT_NE(why.find("max_gross_fraction"), std::string::npos);
+}
+
 TEST(ReconstructTest, SinglePassEqualsStageByStage) {
   const Scene scene = SmallScene("demo", 480, 2.0);  // σ = 2: low-confidence and grown pixels
   PatternSetOptions set;
