@@ -223,7 +223,7 @@ void BM_UnwrapSpatial(benchmark::State& state) {
   SetPixels(state);
 }
 BENCHMARK(BM_UnwrapSpatial)
-    ->DenseRange(0, static_cast<int>(SpatialMethod::kWeightedLeastSquares))
+    ->DenseRange(0, static_cast<int>(SpatialMethod::kTiledMultilevel))
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -43,7 +43,7 @@ import numpy as np
 from skimage.restoration import unwrap_phase
 
 TWO_PI = 2 * math.pi
-OURS = ["scanline", "flood", "quality", "multilevel", "reliability", "goldstein", "wls"]
+OURS = ["scanline", "flood", "quality", "multilevel", "reliability", "goldstein", "wls", "tiled"]
 PEERS = ["skimage", "opencv"]
 
 
@@ -375,7 +375,7 @@ def main():
             continue
         sk = rows["skimage"]
         verdict = []
-        for method in ("reliability", "multilevel"):
+        for method in ("reliability", "multilevel", "tiled"):
             if method in rows:
                 r = rows[method]
                 ok = r["correct"] >= sk["correct"] - 1e-12

@@ -4,10 +4,11 @@
 //
 //   unwrap_tool unwrap   --input w.f32 --mask m.u8 --rows H --cols W --count N
 //                        --methods reliability,multilevel,... --output PREFIX [--repeat R]
-//                        [--quality q.f32]
+//                        [--quality q.f32] [--band-rows B]
 //       writes PREFIX_<method>.f32 (NaN = invalid) and prints one JSON line per method and map:
 //       {"method": ..., "index": i, "ms": median wall time of R runs, "cpu_ms": median process
-//       CPU time (all threads), "residues": n, "regions": n}.
+//       CPU time (all threads), "residues": n, "regions": n}. --band-rows: band height of
+//       the tiled method (SpatialUnwrapOptions::band_rows).
 //   unwrap_tool simulate --scene NAME --width W --periods P --steps N --sigma DN --seeds S
 //                        --output PREFIX
 //       writes PREFIX_wrapped.f32, PREFIX_mask.u8, PREFIX_truth.f32 (absolute phase
@@ -92,6 +93,7 @@ int Unwrap(const std::map<std::string, std::string>& flags) {
   for (SpatialMethod method : methods) {
     SpatialUnwrapOptions options;
     options.method = method;
+    if (flags.count("band-rows")) options.band_rows = std::stoi(flags.at("band-rows"));
     std::ofstream out;
     for (int i = 0; i < count; ++i) {
       const cv::Mat w(rows, cols, CV_32F, wrapped.data() + i * n);

@@ -15,17 +15,33 @@
 //   flood fill [flood]      breadth-first from the region's best pixel, ignores quality.
 //   quality-guided [quality] Ghiglia & Pritt path following: always the best pixel of the
 //                           border next (binary heap on the quality).
-//   multilevel quality-guided [multilevel] Zhang, Li & Yau (2007): the quality is quantised
-//                           into `quality_levels` levels (equal-count quantiles); the border
-//                           is a bucket queue with one FIFO per level, so pixels of the best
-//                           non-empty level go first and inside a level in scan (FIFO) order.
+//   multilevel quality-guided [multilevel] after Zhang, Li & Yau (2007): the quality is
+//                           quantised into `quality_levels` levels that halve towards the
+//                           worst pixels (the best half, the next quarter, ..., the worst
+//                           2^-(levels-1)); the border is a bucket queue with one FIFO per
+//                           level, so pixels of the best non-empty level go first and inside
+//                           a level in FIFO order. A pixel is unwrapped when it leaves the
+//                           border, to the order its unwrapped neighbours vote for, each
+//                           weighted by its quality (ties: the best neighbour's).
 //                           O(pixels); the real-time member of the family.
 //   reliability sorting [reliability] Herráez et al. (2002): edges sorted by increasing
 //                           D²_i + D²_j (squared second differences of their two pixels, see
-//                           SecondDifferenceReliability; exact, stable radix sort), merged
-//                           in that order into groups (non-continuous
-//                           path; union-find with 2π offsets). Uses only its own reliability,
-//                           not `quality`.
+//                           SecondDifferenceReliability; ties in raster order), merged in that
+//                           order into groups (non-continuous path; union-find with 2π
+//                           offsets). Exact: the largest edge of each 2×2 loop, which the merge
+//                           would reject, is dropped before an exact radix sort. Uses only its
+//                           own reliability, not `quality`.
+//   tiled multilevel [tiled] the multilevel growth on bands of `band_rows` rows at once (in
+//                           parallel), each over its rows plus an overlap of
+//                           max(8, band_rows/16) rows on either side; the bands' pieces
+//                           (4-connected components of the mask within a band) are joined by
+//                           integer 2π offsets, voted by the pixels two bands share (weighted
+//                           by quality), in order of decreasing vote weight (union-find over
+//                           the pieces). Seams sit within a quarter band of their nominal rows,
+//                           away from low-quality rows. Where two bands disagree on a shared
+//                           pixel the map is unwrapped by multilevel instead (same result as
+//                           multilevel, at the cost of both). Regions, labels and masks as
+//                           every method; independent of the thread count.
 //   Goldstein branch cuts [goldstein] Goldstein, Zebker & Werner (1988): residues of the 2×2
 //                           loops are joined by branch cuts (growing boxes, to the border or
 //                           mask when unbalanced) and the phase is flood-filled without
@@ -61,9 +77,11 @@ enum class SpatialMethod {
   kReliabilitySorting,
   kGoldstein,
   kWeightedLeastSquares,
+  kTiledMultilevel,
 };
 
-/// CLI name: "scanline", "flood", "quality", "multilevel", "reliability", "goldstein", "wls".
+/// CLI name: "scanline", "flood", "quality", "multilevel", "reliability", "goldstein", "wls",
+/// "tiled".
 const char* ToString(SpatialMethod method);
 /// Inverse of ToString. Throws InvalidArgumentError listing the names for an unknown one.
 SpatialMethod ParseSpatialMethod(const std::string& name);
@@ -73,8 +91,12 @@ std::vector<SpatialMethod> AllSpatialMethods();
 struct SpatialUnwrapOptions {
   /// Default: reliability sorting, the most robust fast method in docs/unwrap.md.
   SpatialMethod method = SpatialMethod::kReliabilitySorting;
-  /// Multilevel quality-guided: number of quantised quality levels, in [1, 256]. Default 8.
+  /// Multilevel quality-guided: number of quantised quality levels, in [1, 256]; level l < L-1
+  /// holds the quality ranks [1 - 2^-l, 1 - 2^-(l+1)), the last the worst 2^-(L-1). Default 8.
   int quality_levels = 8;
+  /// Tiled multilevel: nominal height of its bands, >= 1; the map is cut into
+  /// max(1, rows / band_rows) bands. quality_levels <= 253 for this method. Default 128.
+  int band_rows = 128;
   /// Regions with fewer pixels than this are left invalid (too small to trust), >= 1.
   /// Default 1 (keep all).
   int min_region_pixels = 1;
@@ -87,8 +109,9 @@ struct SpatialUnwrapOptions {
   int max_iterations = 50;
   /// Least squares: stop when ‖r‖ <= tolerance·‖r₀‖, in (0, 1). Default 1e-3.
   double tolerance = 1e-3;
-  /// Count the input's residues into SpatialUnwrapResult::residues (a parallel pass, ~5 % of
-  /// the fastest methods' time); false leaves it 0. Default true.
+  /// Count the input's residues into SpatialUnwrapResult::residues (fused into the quality
+  /// pass of flood fill, quality-guided and multilevel; a parallel pass of its own for the
+  /// others); false leaves it 0. Default true.
   bool count_residues = true;
 
   bool IsValid(std::string* why) const;

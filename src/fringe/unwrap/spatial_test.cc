@@ -4,8 +4,12 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
+#include "fringe/unwrap/spatial_reference.h"
+
+#include <tbb/global_control.h>
 
 #include <cmath>
+#include <cstring>
 #include <map>
 #include <numbers>
 #include <random>
@@ -182,7 +186,7 @@ TEST(SpatialTest, NamesRoundTripAndUnknownNamesListTheChoices) {
   EXPECT_THROW_MSG(ParseSpatialMethod("fastest"),
                    InvalidArgumentError,
                    "unknown spatial unwrapping method \"fastest\" (expected one of scanline, "
-                   "flood, quality, multilevel, reliability, goldstein, wls)");
+                   "flood, quality, multilevel, reliability, goldstein, wls, tiled)");
 }
 
 TEST(SpatialTest, VortexHasExactlyOneResidue) {
@@ -309,10 +313,331 @@ TEST(SpatialTest, BadInputThrowsNamingTheProblem) {
                    InvalidArgumentError,
                    "tolerance = 0, expected 0 < tolerance < 1");
   options = {};
+  options.band_rows = 0;
+  EXPECT_THROW_MSG(UnwrapSpatial(w, cv::Mat(), cv::Mat(), options),
+                   InvalidArgumentError,
+                   "band_rows = 0, expected >= 1");
+  options = {};
+  options.method = SpatialMethod::kTiledMultilevel;
+  options.quality_levels = 254;
+  EXPECT_THROW_MSG(UnwrapSpatial(w, cv::Mat(), cv::Mat(), options),
+                   InvalidArgumentError,
+                   "quality_levels = 254, expected <= 253 for tiled");
+  options = {};
   options.method = static_cast<SpatialMethod>(99);
   std::string why;
   EXPECT_FALSE(options.IsValid(&why));
   EXPECT_EQ(why, "method = 99 is not a SpatialMethod");
+}
+
+TEST(SpatialTest, MultilevelGoesAroundTheEndOfAStep) {
+  // A ramp with a step of 1.5π (then 3π) along the left half of the middle row that ends at the
+  // centre (bench/unwrap_peers.py's step cell): the wrapped phase is continuous everywhere but
+  // across the step, so a path around its end gets every pixel right and one across it gets
+  // pixels wrong. Pixels beside the step are the least reliable; multilevel decides each from
+  // the quality-weighted vote of its unwrapped neighbours, i.e. from its reliable side (the
+  // first neighbour to reach it, the earlier rule, lost 1-2 pixels per noisy map here). Noise
+  // σ = 0.2 rad still moves the two residues of the step's end by a pixel now and then, which
+  // costs any path the kStepEndPixels pixels touching them: reliability sorting (Herráez et
+  // al., the benchmark's peer) loses as many; multilevel must lose no more than it in total.
+  constexpr int kSize = 64, kMaps = 6;
+  constexpr long kStepEndPixels = 2;
+  std::mt19937_64 rng = testing::TestRng();
+  for (const double height : {1.5 * kPi, 3.0 * kPi}) {
+    long multilevel_total = 0, reliability_total = 0;
+    for (int map = 0; map < kMaps; ++map) {
+      cv::Mat_<float> truth(kSize, kSize);
+      for (int y = 0; y < kSize; ++y) {
+        for (int x = 0; x < kSize; ++x) {
+          const double theta = std::atan2(y - kSize / 2 + 0.5, x - kSize / 2 + 0.5);
+          truth(y, x) = static_cast<float>(0.3 * x + 0.2 * y + height * (theta + kPi) / (2 * kPi));
+        }
+      }
+      const cv::Mat_<float> wrapped = WrapMap(truth, 0.2, &rng);
+      auto wrong = [&](SpatialMethod method) {
+        SpatialUnwrapOptions options;
+        options.method = method;
+        const Score score =
+            ScoreResult(UnwrapSpatial(wrapped, cv::Mat(), cv::Mat(), options), truth, wrapped);
+        EXPECT_LE(score.max_congruence_error, kCongruenceTolerance);
+        return std::lround((1.0 - score.correct) * kSize * kSize);
+      };
+      const long multilevel = wrong(SpatialMethod::kMultilevelQualityGuided);
+      EXPECT_LE(multilevel, kStepEndPixels) << "step " << height / kPi << "π, map " << map;
+      multilevel_total += multilevel;
+      reliability_total += wrong(SpatialMethod::kReliabilitySorting);
+    }
+    std::cout << "step " << height / kPi << "π: " << multilevel_total
+              << " wrong pixels (multilevel), " << reliability_total << " (reliability) in "
+              << kMaps << " maps\n";
+    EXPECT_LE(multilevel_total, reliability_total) << "step " << height / kPi << "π";
+  }
+}
+
+// Oracle: the fast paths of UnwrapSpatial (flood, quality, multilevel, reliability) against the
+// reference implementation, on random maps with holes, islands, speckle (many tiny regions),
+// NaNs, a caller's quality with non-finite values, and the options that change the paths.
+// Both decide the same orders from the same float arithmetic, so the outputs must be equal
+// bit for bit (NaN where invalid in both), as must the labels, regions and residue counts.
+struct OracleCase {
+  cv::Mat_<float> wrapped, quality;
+  cv::Mat_<uint8_t> valid;
+};
+
+OracleCase RandomCase(int rows, int cols, double noise_rad, bool speckle, std::mt19937_64* rng) {
+  OracleCase c;
+  const cv::Mat_<float> truth = Peaks(rows, cols, 30.0);
+  c.wrapped = WrapMap(truth, noise_rad, rng);
+  c.valid = cv::Mat_<uint8_t>(rows, cols, uint8_t{1});
+  // Holes (discs of radius 2..9) and an island (a disc inside a cut-out ring of radius 11..13).
+  std::uniform_int_distribution<int> ry(0, rows - 1), rx(0, cols - 1), rr(2, 9);
+  auto ring = [&](int cx, int cy, double r0, double r1) {
+    for (int y = 0; y < rows; ++y)
+      for (int x = 0; x < cols; ++x)
+        if (const double r = std::hypot(x - cx, y - cy); r >= r0 && r <= r1) c.valid(y, x) = 0;
+  };
+  for (int k = 0; k < 6; ++k) {
+    const int cx = rx(*rng), cy = ry(*rng);
+    ring(cx, cy, 0.0, rr(*rng));
+  }
+  ring(cols / 3, rows / 2, 11.0, 13.0);
+  std::uniform_real_distribution<double> u(0.0, 1.0);
+  for (int i = 0; i < rows * cols; ++i) {
+    if (speckle && u(*rng) < 0.3) c.valid(i) = 0;
+    if (u(*rng) < 0.002) c.wrapped(i) = std::numeric_limits<float>::quiet_NaN();
+  }
+  c.quality.create(rows, cols);
+  for (int i = 0; i < rows * cols; ++i) {
+    const double v = u(*rng);
+    // Coarse values (ties between pixels) and a few non-finite ones.
+    c.quality(i) = v < 0.01 ? std::numeric_limits<float>::infinity()
+                            : static_cast<float>(std::floor(v * 16.0));
+  }
+  return c;
+}
+
+bool SameBits(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && a.isContinuous() && b.isContinuous() &&
+         std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
+}
+
+TEST(SpatialTest, FastPathsDecideEveryPixelAsTheReference) {
+  std::mt19937_64 rng = testing::TestRng();
+  int cases = 0;
+  for (const double noise : {0.0, 0.4, 1.0}) {
+    for (const bool speckle : {false, true}) {
+      for (const cv::Size size : {cv::Size(67, 41), cv::Size(1, 30), cv::Size(130, 97)}) {
+        const OracleCase c = RandomCase(size.height, size.width, noise, speckle, &rng);
+        for (const SpatialMethod method : {SpatialMethod::kFloodFill,
+                                           SpatialMethod::kQualityGuided,
+                                           SpatialMethod::kMultilevelQualityGuided,
+                                           SpatialMethod::kReliabilitySorting}) {
+          for (const bool with_quality : {false, true}) {
+            for (const int min_region : {1, 15}) {
+              SpatialUnwrapOptions options;
+              options.method = method;
+              options.min_region_pixels = min_region;
+              options.quality_levels = with_quality ? 5 : 8;
+              const cv::Mat q = with_quality ? cv::Mat(c.quality) : cv::Mat();
+              const SpatialUnwrapResult fast = UnwrapSpatial(c.wrapped, c.valid, q, options);
+              const SpatialUnwrapResult ref =
+                  internal::UnwrapSpatialReference(c.wrapped, c.valid, q, options);
+              const std::string what =
+                  std::string(ToString(method)) + " noise " + std::to_string(noise) +
+                  (speckle ? " speckle" : "") + (with_quality ? " quality" : "") + " min " +
+                  std::to_string(min_region) + " size " + std::to_string(size.width) + "x" +
+                  std::to_string(size.height);
+              EXPECT_TRUE(SameBits(fast.phase, ref.phase)) << what;
+              EXPECT_TRUE(SameBits(fast.valid, ref.valid)) << what;
+              EXPECT_TRUE(SameBits(fast.labels, ref.labels)) << what;
+              EXPECT_EQ(fast.regions, ref.regions) << what;
+              EXPECT_EQ(fast.residues, ref.residues) << what;
+              ++cases;
+            }
+          }
+        }
+      }
+    }
+  }
+  EXPECT_EQ(cases, 3 * 2 * 3 * 4 * 2 * 2);
+}
+
+// Tiled multilevel against multilevel on the oracle's random maps (holes, an island, speckle,
+// NaNs, a caller's quality with ties and non-finite values, min_region_pixels > 1).
+TEST(SpatialTest, TiledWithOneBandIsMultilevelBitForBit) {
+  // One band (band_rows >= rows): one growth per region from its best pixel, as multilevel's,
+  // and no seam: the same decisions, bit for bit.
+  std::mt19937_64 rng = testing::TestRng();
+  for (const double noise : {0.0, 0.4, 1.0}) {
+    for (const bool speckle : {false, true}) {
+      for (const cv::Size size : {cv::Size(67, 41), cv::Size(1, 30), cv::Size(130, 97)}) {
+        const OracleCase c = RandomCase(size.height, size.width, noise, speckle, &rng);
+        for (const bool with_quality : {false, true}) {
+          for (const int min_region : {1, 15}) {
+            SpatialUnwrapOptions options;
+            options.method = SpatialMethod::kMultilevelQualityGuided;
+            options.min_region_pixels = min_region;
+            options.quality_levels = with_quality ? 5 : 8;
+            const cv::Mat q = with_quality ? cv::Mat(c.quality) : cv::Mat();
+            const SpatialUnwrapResult multilevel = UnwrapSpatial(c.wrapped, c.valid, q, options);
+            options.method = SpatialMethod::kTiledMultilevel;
+            options.band_rows = size.height;
+            const SpatialUnwrapResult tiled = UnwrapSpatial(c.wrapped, c.valid, q, options);
+            const std::string what =
+                "noise " + std::to_string(noise) + (speckle ? " speckle" : "") +
+                (with_quality ? " quality" : "") + " min " + std::to_string(min_region) + " size " +
+                std::to_string(size.width) + "x" + std::to_string(size.height);
+            EXPECT_TRUE(SameBits(tiled.phase, multilevel.phase)) << what;
+            EXPECT_TRUE(SameBits(tiled.valid, multilevel.valid)) << what;
+            EXPECT_TRUE(SameBits(tiled.labels, multilevel.labels)) << what;
+            EXPECT_EQ(tiled.regions, multilevel.regions) << what;
+            EXPECT_EQ(tiled.residues, multilevel.residues) << what;
+          }
+        }
+      }
+    }
+  }
+}
+
+// Wrong pixels of an unwrapped map against the truth, one offset per region (its most common
+// order), and the largest congruence error.
+long WrongPixels(const SpatialUnwrapResult& r,
+                 const cv::Mat_<float>& truth,
+                 const cv::Mat_<float>& wrapped,
+                 double* congruence) {
+  const Score s = ScoreResult(r, truth, wrapped);
+  *congruence = std::max(*congruence, s.max_congruence_error);
+  return std::lround((1.0 - s.correct) * static_cast<double>(s.valid));
+}
+
+TEST(SpatialTest, TiledKeepsTheRegionsAndIsAsRobustAsMultilevel) {
+  // Bands of 24..64 rows: every map has 1..3 seams crossing the holes, the island's ring and
+  // (with speckle) hundreds of tiny regions, so regions are split into many pieces that only
+  // the seam joins reconnect. Laws, with the default quality and with the caller's: the
+  // regions, labels and mask are multilevel's exactly (the 4-connected components, numbered in
+  // raster order: nothing crosses an invalid pixel); ψ ≡ φ; NaN outside the mask; noise-free
+  // maps are exact. Robustness, with the default quality (the second-difference reliability;
+  // the caller's quality here is random, unrelated to the noise, and misleads both methods:
+  // multilevel loses up to 2878 pixels of a map with it at 0.4 rad): over all maps of a noise
+  // level, tiled gets at most kSlack more pixels wrong than multilevel (measured: 0 and 0
+  // at 0 rad, 101 and 100 at 0.4 rad; at 1.0 rad, where ~10 % of the loops are residues, the
+  // bands disagree in the rows they share and tiled falls back to multilevel: equal).
+  constexpr double kSlack = 0.001;  // of the valid pixels
+  std::mt19937_64 rng = testing::TestRng();
+  for (const double noise : {0.0, 0.4, 1.0}) {
+    long multilevel_wrong = 0, tiled_wrong = 0, valid = 0;
+    double congruence = 0.0;
+    for (int map = 0; map < 6; ++map) {
+      for (const bool speckle : {false, true}) {
+        const cv::Size size = map % 2 == 0 ? cv::Size(130, 97) : cv::Size(160, 128);
+        const cv::Mat_<float> truth = Peaks(size.height, size.width, 30.0);
+        const OracleCase c = RandomCase(size.height, size.width, noise, speckle, &rng);
+        for (const bool with_quality : {false, true}) {
+          SpatialUnwrapOptions options;
+          options.method = SpatialMethod::kMultilevelQualityGuided;
+          const cv::Mat q = with_quality ? cv::Mat(c.quality) : cv::Mat();
+          const SpatialUnwrapResult multilevel = UnwrapSpatial(c.wrapped, c.valid, q, options);
+          options.method = SpatialMethod::kTiledMultilevel;
+          options.band_rows = 24 + 8 * map;
+          const SpatialUnwrapResult tiled = UnwrapSpatial(c.wrapped, c.valid, q, options);
+          const std::string what = "noise " + std::to_string(noise) + " map " +
+                                   std::to_string(map) + (speckle ? " speckle" : "") +
+                                   (with_quality ? " quality" : "");
+          EXPECT_TRUE(SameBits(tiled.valid, multilevel.valid)) << what;
+          EXPECT_TRUE(SameBits(tiled.labels, multilevel.labels)) << what;
+          EXPECT_EQ(tiled.regions, multilevel.regions) << what;
+          EXPECT_EQ(tiled.residues, multilevel.residues) << what;
+          for (int i = 0; i < static_cast<int>(tiled.phase.total()); ++i) {
+            if (!tiled.valid(i)) {
+              EXPECT_TRUE(std::isnan(tiled.phase(i))) << what;
+            }
+          }
+          const long m = WrongPixels(multilevel, truth, c.wrapped, &congruence);
+          const long t = WrongPixels(tiled, truth, c.wrapped, &congruence);
+          if (noise == 0.0) {
+            EXPECT_EQ(m, 0) << what;
+            EXPECT_EQ(t, 0) << what;
+          }
+          if (!with_quality) {
+            multilevel_wrong += m;
+            tiled_wrong += t;
+            valid += cv::countNonZero(tiled.valid);
+          }
+        }
+      }
+    }
+    std::cout << "noise " << noise << ": wrong pixels multilevel " << multilevel_wrong << ", tiled "
+              << tiled_wrong << " of " << valid << "\n";
+    EXPECT_LE(congruence, kCongruenceTolerance);
+    EXPECT_LE(tiled_wrong, multilevel_wrong + std::lround(kSlack * valid)) << "noise " << noise;
+  }
+}
+
+TEST(SpatialTest, TiledSeamsAvoidAStep) {
+  // The step of MultilevelGoesAroundTheEndOfAStep lies between rows 31 and 32 of a 64×64 map:
+  // with bands of 32 rows the nominal seam is the step itself, whose left half (the step) and
+  // right half (continuous) vote for different offsets. The seam moves to a row of higher
+  // quality (the step's rows are the least reliable) and the map is unwrapped as by
+  // multilevel: at most kStepEndPixels wrong per map (the pixels touching the step's end).
+  constexpr int kSize = 64, kMaps = 6;
+  constexpr long kStepEndPixels = 2;
+  std::mt19937_64 rng = testing::TestRng();
+  for (const double height : {1.5 * kPi, 3.0 * kPi}) {
+    for (int map = 0; map < kMaps; ++map) {
+      cv::Mat_<float> truth(kSize, kSize);
+      for (int y = 0; y < kSize; ++y) {
+        for (int x = 0; x < kSize; ++x) {
+          const double theta = std::atan2(y - kSize / 2 + 0.5, x - kSize / 2 + 0.5);
+          truth(y, x) = static_cast<float>(0.3 * x + 0.2 * y + height * (theta + kPi) / (2 * kPi));
+        }
+      }
+      const cv::Mat_<float> wrapped = WrapMap(truth, 0.2, &rng);
+      SpatialUnwrapOptions options;
+      options.method = SpatialMethod::kTiledMultilevel;
+      options.band_rows = kSize / 2;
+      double congruence = 0.0;
+      const long wrong = WrongPixels(
+          UnwrapSpatial(wrapped, cv::Mat(), cv::Mat(), options), truth, wrapped, &congruence);
+      EXPECT_LE(wrong, kStepEndPixels) << "step " << height / kPi << "π, map " << map;
+      EXPECT_LE(congruence, kCongruenceTolerance);
+    }
+  }
+}
+
+TEST(SpatialTest, TiledFallsBackToMultilevelWhereTheBandsDisagree) {
+  // At 1.0 rad of noise (~10 % of the loops are residues) neighbouring bands unwrap some pixels
+  // they share differently: the map is then unwrapped by multilevel, bit for bit. A noise-free
+  // map with holes has no disagreement: tiled's own result, exact.
+  std::mt19937_64 rng = testing::TestRng();
+  const OracleCase noisy = RandomCase(160, 130, 1.0, false, &rng);
+  SpatialUnwrapOptions options;
+  options.method = SpatialMethod::kMultilevelQualityGuided;
+  const SpatialUnwrapResult multilevel =
+      UnwrapSpatial(noisy.wrapped, noisy.valid, cv::Mat(), options);
+  options.method = SpatialMethod::kTiledMultilevel;
+  options.band_rows = 32;
+  const SpatialUnwrapResult tiled = UnwrapSpatial(noisy.wrapped, noisy.valid, cv::Mat(), options);
+  EXPECT_TRUE(SameBits(tiled.phase, multilevel.phase));
+  EXPECT_TRUE(SameBits(tiled.labels, multilevel.labels));
+}
+
+TEST(SpatialTest, TiledDoesNotDependOnTheThreadCount) {
+  // The bands depend on the map and band_rows only; each band is grown by one thread and the
+  // joins are made serially: one thread or all give the same bits.
+  std::mt19937_64 rng = testing::TestRng();
+  const OracleCase c = RandomCase(256, 200, 0.3, false, &rng);
+  SpatialUnwrapOptions options;
+  options.method = SpatialMethod::kTiledMultilevel;
+  options.band_rows = 16;
+  const SpatialUnwrapResult all = UnwrapSpatial(c.wrapped, c.valid, cv::Mat(), options);
+  SpatialUnwrapResult one;
+  {
+    tbb::global_control serial(tbb::global_control::max_allowed_parallelism, 1);
+    one = UnwrapSpatial(c.wrapped, c.valid, cv::Mat(), options);
+  }
+  EXPECT_TRUE(SameBits(all.phase, one.phase));
+  EXPECT_TRUE(SameBits(all.labels, one.labels));
+  EXPECT_EQ(all.regions, one.regions);
 }
 
 TEST(SpatialTest, EmptyMaskGivesNoRegions) {
