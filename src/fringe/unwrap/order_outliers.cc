@@ -37,22 +37,32 @@ void DecideRow(const cv::Mat_<float>& phase,
   const int rows = phase.rows, cols = phase.cols;
   const float tolerance = options.tolerance_rad;
   const float inf = std::numeric_limits<float>::infinity();
-  // best[x]: smallest |Φ(p) - extrapolation| over the usable directions (inf: none).
-  std::fill(best, best + cols, inf);
   const float* c = phase[y];
-  for (const auto& d : kDirections) {
-    const int y_2 = y + 2 * d[0];
-    if (y_2 < 0 || y_2 >= rows) continue;
-    const float* r1 = phase[y + d[0]] + d[1];
-    const float* r2 = phase[y_2] + 2 * d[1];
-    const int x_begin = std::max(0, -2 * d[1]);
-    const int x_end = std::min(cols, cols - 2 * d[1]);
-    for (int x = x_begin; x < x_end; ++x) {
-      const float e = std::abs(c[x] - (2.0f * r1[x] - r2[x]));
-      best[x] = e < best[x] ? e : best[x];  // NaN compares false: unusable directions drop out
+  const uint8_t* v = valid[y];
+  // best[x]: smallest |Φ(p) - extrapolation| over the usable directions (inf: none). A pixel
+  // is decided as soon as one direction confirms it, so each block of the row stops trying
+  // directions once all its valid pixels are confirmed (on a smooth surface after one or two):
+  // the decisions are those of trying all eight.
+  constexpr int kBlock = 128;
+  for (int x0 = 0; x0 < cols; x0 += kBlock) {
+    const int x1 = std::min(cols, x0 + kBlock);
+    std::fill(best + x0, best + x1, inf);
+    for (const auto& d : kDirections) {
+      const int y_2 = y + 2 * d[0];
+      if (y_2 < 0 || y_2 >= rows) continue;
+      const float* r1 = phase[y + d[0]] + d[1];
+      const float* r2 = phase[y_2] + 2 * d[1];
+      const int x_begin = std::max(x0, -2 * d[1]);
+      const int x_end = std::min(x1, cols - 2 * d[1]);
+      for (int x = x_begin; x < x_end; ++x) {
+        const float e = std::abs(c[x] - (2.0f * r1[x] - r2[x]));
+        best[x] = e < best[x] ? e : best[x];  // NaN compares false: unusable directions drop out
+      }
+      unsigned open = 0;  // valid pixels not confirmed yet (an OR reduction vectorises)
+      for (int x = x0; x < x1; ++x) open |= v[x] & static_cast<unsigned>(!(best[x] < tolerance));
+      if (open == 0) break;
     }
   }
-  const uint8_t* v = valid[y];
   long local = 0, local_contradicted = 0;
   for (int x = 0; x < cols; ++x) {
     const bool usable = best[x] < inf;
