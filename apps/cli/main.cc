@@ -184,7 +184,7 @@ int main(int argc, char** argv) {
       ->add_option("--spatial-method",
                    spatial_method,
                    "spatial unwrapping: scanline, flood, quality, multilevel, reliability, "
-                   "goldstein, wls (see docs/unwrap.md)")
+                   "goldstein, wls, tiled (see docs/unwrap.md)")
       ->capture_default_str();
   reconstruct
       ->add_option("--unwrap",
