@@ -55,13 +55,25 @@ struct Scene {
   cv::Mat_<float> column;
 };
 
-const Scene& GetScene(bool real) {
-  static std::unique_ptr<Scene> scenes[2];
-  std::unique_ptr<Scene>& scene = scenes[real ? 1 : 0];
+// The synthetic scanner with the mild projector of the built-in scenes (f = 1900 px,
+// k1 = -0.03, k2 = 0.01): the degree-5 polynomial alone meets the tolerance, no Newton step.
+Calibration MildCalibration() {
+  Calibration c = SyntheticCalibration();
+  c.projector.K << 1900.0, 0.0, 639.5, 0.0, 1900.0, 399.5, 0.0, 0.0, 1.0;
+  c.projector.dist = {-0.03, 0.01, 2e-4, 1e-4, 0.0};
+  return c;
+}
+
+// kind: 0 synthetic, 1 real (slmaster-mono), 2 mild projector.
+const Scene& GetScene(int kind) {
+  static std::unique_ptr<Scene> scenes[3];
+  std::unique_ptr<Scene>& scene = scenes[kind];
   if (scene) return *scene;
   scene = std::make_unique<Scene>();
   Scene& s = *scene;
-  s.calibration = real ? RealCalibration() : SyntheticCalibration();
+  s.calibration = kind == 1   ? RealCalibration()
+                  : kind == 2 ? MildCalibration()
+                              : SyntheticCalibration();
   const Calibration& c = s.calibration;
   const int h = c.camera.height, w = c.camera.width;
   s.rays.create(h, w);
@@ -109,7 +121,7 @@ void ReportAccuracy(benchmark::State& state,
 
 // Arguments: real (1) or synthetic (0) calibration, threads.
 void BM_TriangulatorConstruction(benchmark::State& state) {
-  const Scene& s = GetScene(state.range(0) != 0);
+  const Scene& s = GetScene(static_cast<int>(state.range(0)));
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(1));
   for (auto _ : state) {
     Triangulator tri(s.calibration, ProjectorCoordinate::kColumn);
@@ -118,9 +130,10 @@ void BM_TriangulatorConstruction(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * s.rays.total());
 }
 
-// Arguments: real/synthetic, threads, polynomial degree, Newton step (1) or pure polynomial.
+// Arguments: scene (0 synthetic, 1 real, 2 mild projector), threads, polynomial degree,
+// Newton step allowed (1: on the rows that need it) or pure polynomial.
 void BM_Triangulate(benchmark::State& state) {
-  const Scene& s = GetScene(state.range(0) != 0);
+  const Scene& s = GetScene(static_cast<int>(state.range(0)));
   TriangulatorOptions options;
   options.polynomial_degree = static_cast<int>(state.range(2));
   options.newton_step = state.range(3) != 0;
@@ -135,13 +148,14 @@ void BM_Triangulate(benchmark::State& state) {
   state.SetItemsProcessed(state.iterations() * s.column.total());
   state.counters["table_MB"] = tri.summary().table_bytes / 1e6;
   state.counters["newton_px"] = double(tri.summary().newton_pixels);
+  state.counters["step_rows"] = double(tri.summary().step_rows);
   ReportAccuracy(state, s, xyz, valid);
 }
 
 // The naive peer: per pixel and per frame, Newton on z along the (precomputed) camera ray with
 // the full projector model and its analytic Jacobian, from z = 500 mm to |du| < 1e-6 px.
 void BM_NaiveNewton(benchmark::State& state) {
-  const Scene& s = GetScene(state.range(0) != 0);
+  const Scene& s = GetScene(static_cast<int>(state.range(0)));
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(1));
   const Calibration& c = s.calibration;
   const internal::Distortion dist(c.projector.dist);
@@ -186,7 +200,7 @@ void BM_NaiveNewton(benchmark::State& state) {
 // The memory-traffic floor of Triangulate: streams the same bytes (10 float planes of the
 // default table and the input in, xyz and validity out) with one add per value.
 void BM_StreamFloor(benchmark::State& state) {
-  const Scene& s = GetScene(true);
+  const Scene& s = GetScene(1);
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(0));
   constexpr int kPlanes = 10;
   const int h = s.column.rows, w = s.column.cols;
@@ -219,7 +233,7 @@ void BM_StreamFloor(benchmark::State& state) {
 
 // The slow path with both coordinates (iterative undistortion of both rays per pixel).
 void BM_TriangulateColumnRow(benchmark::State& state) {
-  const Scene& s = GetScene(true);
+  const Scene& s = GetScene(1);
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(0));
   const Calibration& c = s.calibration;
   cv::Mat_<float> v(s.column.size());
@@ -239,7 +253,7 @@ void BM_TriangulateColumnRow(benchmark::State& state) {
 }
 
 void BM_ComputeMapNormals(benchmark::State& state) {
-  const Scene& s = GetScene(true);
+  const Scene& s = GetScene(1);
   tbb::global_control threads(tbb::global_control::max_allowed_parallelism, state.range(0));
   cv::Mat_<cv::Vec3f> xyz;
   s.truth.convertTo(xyz, CV_32FC3);
@@ -258,12 +272,13 @@ BENCHMARK(BM_TriangulatorConstruction)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_Triangulate)
-    ->ArgNames({"real", "threads", "degree", "step"})
+    ->ArgNames({"scene", "threads", "degree", "step"})
     ->Args({1, 1, 5, 1})
     ->Args({1, 2, 5, 1})
     ->Args({1, 2, 14, 0})
     ->Args({0, 2, 5, 1})
     ->Args({0, 2, 12, 0})
+    ->Args({2, 2, 5, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 BENCHMARK(BM_NaiveNewton)
