@@ -154,7 +154,7 @@ void DecodePass::Run(std::span<const cv::Mat> images,
         phases[g] = row.phase;
         valids[g] = row.valid;
         mods[g] = row.modulation;
-        long count = 0;
+        int count = 0;  // one row: fits in 32 bits, and the byte sum vectorises wider
         for (int x = 0; x < cols; ++x) count += row.valid[x];
         s.valid_pixels[g] += count;
       }
