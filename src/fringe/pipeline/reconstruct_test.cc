@@ -208,6 +208,35 @@ TEST(ReconstructTest, BallBarSizeAndSpacingErrorsAreZeroWithinTheirUncertainty) 
   EXPECT_LE(std::abs(e.sphere_spacing_errors[0].second), 3.0 * e.sphere_spacing_sigmas_mm[0]);
 }
 
+// Issue target for spatial unwrapping end to end: a 4-step single-frequency scan plus one
+// marker image of a smooth scene, reconstructed with default options (the plan picks spatial
+// unwrapping and the marker by itself): completeness >= 99 %, gross <= 1e-4, RMS within
+// 1.05x the noise bound (sampling spread of the RMS over >= 1e5 points is ~0.2 %).
+TEST(ReconstructTest, SingleFrequencyWithMarkerChoosesSpatialUnwrapping) {
+  for (const char* name : {"plane", "face"}) {
+    const Scene scene = SmallScene(name, 640, 1.0);
+    PatternSetOptions set;
+    set.periods = {32};
+    set.steps = 4;
+    set.marker_px = 640;
+    const std::vector<PatternSpec> patterns = MakePatternSet(set);  // 4 fringes + marker
+    const Simulation sim = Simulate(scene, patterns);
+    ReconstructOptions options;
+    options.significant_bits = scene.sensor.bit_depth;  // as a scan.json's "bit_depth" says
+    const Reconstructor reconstructor(scene.calibration, patterns, options);
+    EXPECT_EQ(reconstructor.plan().PrimaryAxis().method, UnwrapMethod::kSpatial) << name;
+    Reconstruction r;
+    reconstructor.Reconstruct(sim.images, &r);
+    const cv::Mat_<float> predicted = PredictRangeSigma(
+        reconstructor, sim.truth.xyz, sim.truth.modulation, sim.truth.noise_sigma_dn);
+    const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth, predicted);
+    std::cout << name << ": " << e.BriefReport();
+    EXPECT_GE(e.completeness, 0.99) << name;
+    EXPECT_LE(e.gross_outlier_fraction, 1e-4) << name;
+    EXPECT_LE(e.rms_over_predicted, 1.05) << name;
+  }
+}
+
 // Fewer fringe images through the whole pipeline: FTP (one image) and 2+1 (two images + the
 // mean level from the white and black flats), each unwrapped spatially and made absolute by
 // a marker image. Their noise exceeds the 4-step bound the evaluation predicts by the
