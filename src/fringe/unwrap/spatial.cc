@@ -23,6 +23,34 @@
 namespace fringe {
 namespace {
 
+/// A union-find node of the reliability merge: parent (-1 at a root) and the 2π order offset
+/// from the node to its parent.
+struct OffsetNode {
+  int32_t parent;
+  int32_t offset;
+};
+
+/// Root of node i, compressing its path; *to_root = the order offset from i to the root.
+int FindWithOffset(OffsetNode* node, int i, int* to_root) {
+  int root = i, sum = 0;
+  while (node[root].parent >= 0) {
+    sum += node[root].offset;
+    root = node[root].parent;
+  }
+  int cur = i, rem = sum;
+  while (cur != root) {
+    OffsetNode& c = node[cur];
+    const int next = c.parent;
+    const int o = c.offset;
+    c.parent = root;
+    c.offset = rem;
+    rem -= o;
+    cur = next;
+  }
+  *to_root = sum;
+  return root;
+}
+
 constexpr float kPi = std::numbers::pi_v<float>;
 constexpr float kTwoPi = 2.0f * std::numbers::pi_v<float>;
 constexpr float kInvTwoPi = 1.0f / kTwoPi;
@@ -620,30 +648,9 @@ void UnwrapReliability(const Prepared& p, cv::Mat_<float>* psi) {
   std::vector<uint32_t>().swap(ids);
 
   // Node: parent index, or -(group size) at a root; offset n_node - n_parent (0 at a root).
-  struct Node {
-    int32_t parent;
-    int32_t offset;
-  };
+  using Node = OffsetNode;
   std::vector<Node> node(n, Node{-1, 0});
-  auto find = [&](int i, int* to_root) {
-    int root = i, sum = 0;
-    while (node[root].parent >= 0) {
-      sum += node[root].offset;
-      root = node[root].parent;
-    }
-    int cur = i, rem = sum;
-    while (cur != root) {
-      Node& c = node[cur];
-      const int next = c.parent;
-      const int o = c.offset;
-      c.parent = root;
-      c.offset = rem;
-      rem -= o;
-      cur = next;
-    }
-    *to_root = sum;
-    return root;
-  };
+  auto find = [&](int i, int* to_root) { return FindWithOffset(node.data(), i, to_root); };
   for (size_t e = 0; e < edges; ++e) {
     const uint32_t id = sorted[e];
     const int i = static_cast<int>(id >> 3);
@@ -1780,33 +1787,12 @@ SpatialUnwrapResult UnwrapReliabilityFast(const cv::Mat& wrapped,
   items2.reset();
 
   // Node: parent index, or -(group size) at a root; offset n_node - n_parent (0 at a root).
-  struct Node {
-    int32_t parent;
-    int32_t offset;
-  };
+  using Node = OffsetNode;
   std::unique_ptr<Node[]> node(new Node[n]);
   tbb::parallel_for(tbb::blocked_range<int>(0, n, 1 << 16), [&](const tbb::blocked_range<int>& b) {
     std::fill(&node[b.begin()], &node[0] + b.end(), Node{-1, 0});
   });
-  auto find = [&](int i, int* to_root) {
-    int root = i, sum = 0;
-    while (node[root].parent >= 0) {
-      sum += node[root].offset;
-      root = node[root].parent;
-    }
-    int cur = i, rem = sum;
-    while (cur != root) {
-      Node& c = node[cur];
-      const int next = c.parent;
-      const int o = c.offset;
-      c.parent = root;
-      c.offset = rem;
-      rem -= o;
-      cur = next;
-    }
-    *to_root = sum;
-    return root;
-  };
+  auto find = [&](int i, int* to_root) { return FindWithOffset(node.get(), i, to_root); };
   // The nodes of the edge kAhead places ahead are fetched while this one merges: the merge
   // order is random over the image, so the loop is otherwise bound by memory latency.
   constexpr size_t kAhead = 16;

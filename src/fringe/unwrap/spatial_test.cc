@@ -86,6 +86,19 @@ constexpr double kCongruenceTolerance = 1e-4;
 
 class EveryMethod : public ::testing::TestWithParam<SpatialMethod> {};
 
+// A tilted ramp with a step of `height` rad along the half-line from the centre (an angular
+// ramp theta·height/2π): the step ends in the middle of the map, where paths can go round it.
+cv::Mat_<float> StepEndMap(int size, double height) {
+  cv::Mat_<float> truth(size, size);
+  for (int y = 0; y < size; ++y) {
+    for (int x = 0; x < size; ++x) {
+      const double theta = std::atan2(y - size / 2 + 0.5, x - size / 2 + 0.5);
+      truth(y, x) = static_cast<float>(0.3 * x + 0.2 * y + height * (theta + kPi) / (2 * kPi));
+    }
+  }
+  return truth;
+}
+
 TEST_P(EveryMethod, NoiseFreeSmoothSurfaceIsExact) {
   const cv::Mat_<float> truth = Peaks(96, 128, 25.0);
   std::mt19937_64 rng = testing::TestRng();
@@ -346,13 +359,7 @@ TEST(SpatialTest, MultilevelGoesAroundTheEndOfAStep) {
   for (const double height : {1.5 * kPi, 3.0 * kPi}) {
     long multilevel_total = 0, reliability_total = 0;
     for (int map = 0; map < kMaps; ++map) {
-      cv::Mat_<float> truth(kSize, kSize);
-      for (int y = 0; y < kSize; ++y) {
-        for (int x = 0; x < kSize; ++x) {
-          const double theta = std::atan2(y - kSize / 2 + 0.5, x - kSize / 2 + 0.5);
-          truth(y, x) = static_cast<float>(0.3 * x + 0.2 * y + height * (theta + kPi) / (2 * kPi));
-        }
-      }
+      const cv::Mat_<float> truth = StepEndMap(kSize, height);
       const cv::Mat_<float> wrapped = WrapMap(truth, 0.2, &rng);
       auto wrong = [&](SpatialMethod method) {
         SpatialUnwrapOptions options;
@@ -584,13 +591,7 @@ TEST(SpatialTest, TiledSeamsAvoidAStep) {
   std::mt19937_64 rng = testing::TestRng();
   for (const double height : {1.5 * kPi, 3.0 * kPi}) {
     for (int map = 0; map < kMaps; ++map) {
-      cv::Mat_<float> truth(kSize, kSize);
-      for (int y = 0; y < kSize; ++y) {
-        for (int x = 0; x < kSize; ++x) {
-          const double theta = std::atan2(y - kSize / 2 + 0.5, x - kSize / 2 + 0.5);
-          truth(y, x) = static_cast<float>(0.3 * x + 0.2 * y + height * (theta + kPi) / (2 * kPi));
-        }
-      }
+      const cv::Mat_<float> truth = StepEndMap(kSize, height);
       const cv::Mat_<float> wrapped = WrapMap(truth, 0.2, &rng);
       SpatialUnwrapOptions options;
       options.method = SpatialMethod::kTiledMultilevel;
