@@ -1088,6 +1088,41 @@ void SeedField(Field* f, int i, Queue* queue, uint8_t closed = kClosed) {
   queue->Push(i, level);
 }
 
+// Labels the 4-connected components of the field's mask into `labels` (`mask_image` receives
+// the unpadded 0/1 mask); relabel[c] = region number (1, 2, ...) of component c when it has at
+// least `min_pixels` pixels, else 0. Returns the number of regions kept.
+int LabelFieldRegions(const Field& f,
+                      int min_pixels,
+                      cv::Mat_<uint8_t>* mask_image,
+                      cv::Mat_<int32_t>* labels,
+                      std::vector<int32_t>* relabel) {
+  ParallelForRows(f.rows, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) std::copy_n(&f.mask[f.Pad(y, 0)], f.cols, (*mask_image)[y]);
+  });
+  cv::Mat stats, centroids;
+  const int components =
+      cv::connectedComponentsWithStats(*mask_image, *labels, stats, centroids, 4, CV_32S);
+  relabel->assign(components, 0);
+  int regions = 0;
+  for (int c = 1; c < components; ++c) {
+    if (stats.at<int>(c, cv::CC_STAT_AREA) >= min_pixels) (*relabel)[c] = ++regions;
+  }
+  return regions;
+}
+
+// Clears the field's mask on the components LabelFieldRegions did not keep.
+void DropUnkeptRegions(const cv::Mat_<int32_t>& labels,
+                       const std::vector<int32_t>& relabel,
+                       Field* f) {
+  ParallelForRows(f->rows, [&](int y0, int y1) {
+    for (int y = y0; y < y1; ++y) {
+      const int32_t* l = labels[y];
+      uint8_t* m = &f->mask[f->Pad(y, 0)];
+      for (int x = 0; x < f->cols; ++x) m[x] = relabel[l[x]] > 0 ? m[x] : 0;
+    }
+  });
+}
+
 // Flood fill, quality-guided and multilevel on the fast path.
 SpatialUnwrapResult UnwrapGuidedFast(const cv::Mat& wrapped,
                                      const cv::Mat& valid,
@@ -1104,18 +1139,8 @@ SpatialUnwrapResult UnwrapGuidedFast(const cv::Mat& wrapped,
   // relabel[c] = region number of component c, 0 when it is too small.
   std::vector<int32_t> relabel;
   auto label = [&]() {
-    ParallelForRows(rows, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y) std::copy_n(&f.mask[f.Pad(y, 0)], cols, result.valid[y]);
-    });
-    cv::Mat stats, centroids;
-    const int components =
-        cv::connectedComponentsWithStats(result.valid, result.labels, stats, centroids, 4, CV_32S);
-    relabel.assign(components, 0);
-    for (int c = 1; c < components; ++c) {
-      if (stats.at<int>(c, cv::CC_STAT_AREA) >= options.min_region_pixels) {
-        relabel[c] = ++result.regions;
-      }
-    }
+    result.regions =
+        LabelFieldRegions(f, options.min_region_pixels, &result.valid, &result.labels, &relabel);
   };
   // Regions too small to keep leave the mask before anything is computed from it (as in the
   // reference path: they are not neighbours in the second differences), which needs the labels
@@ -1125,13 +1150,7 @@ SpatialUnwrapResult UnwrapGuidedFast(const cv::Mat& wrapped,
     if (options.count_residues) result.residues = FieldResidues(f);
     label();
     if (result.regions != static_cast<int>(relabel.size()) - 1) {
-      ParallelForRows(rows, [&](int y0, int y1) {
-        for (int y = y0; y < y1; ++y) {
-          const int32_t* l = result.labels[y];
-          uint8_t* m = &f.mask[f.Pad(y, 0)];
-          for (int x = 0; x < cols; ++x) m[x] = relabel[l[x]] > 0 ? m[x] : 0;
-        }
-      });
+      DropUnkeptRegions(result.labels, relabel, &f);
     }
   }
   FieldQuality(quality, &f, options.count_residues && !labelled_first ? &result.residues : nullptr);
@@ -1443,27 +1462,10 @@ SpatialUnwrapResult UnwrapTiledFast(const cv::Mat& wrapped,
   const bool labelled_first = options.min_region_pixels > 1;
   if (labelled_first) {
     if (options.count_residues) result.residues = FieldResidues(f);
-    ParallelForRows(rows, [&](int y0, int y1) {
-      for (int y = y0; y < y1; ++y) std::copy_n(&f.mask[f.Pad(y, 0)], cols, result.valid[y]);
-    });
-    cv::Mat stats, centroids;
-    const int components =
-        cv::connectedComponentsWithStats(result.valid, result.labels, stats, centroids, 4, CV_32S);
-    std::vector<uint8_t> keep(components, 0);
-    bool all = true;
-    for (int c = 1; c < components; ++c) {
-      keep[c] = stats.at<int>(c, cv::CC_STAT_AREA) >= options.min_region_pixels;
-      all = all && keep[c];
-    }
-    if (!all) {
-      ParallelForRows(rows, [&](int y0, int y1) {
-        for (int y = y0; y < y1; ++y) {
-          const int32_t* l = result.labels[y];
-          uint8_t* m = &f.mask[f.Pad(y, 0)];
-          for (int x = 0; x < cols; ++x) m[x] = keep[l[x]] ? m[x] : 0;
-        }
-      });
-    }
+    std::vector<int32_t> relabel;
+    const int kept =
+        LabelFieldRegions(f, options.min_region_pixels, &result.valid, &result.labels, &relabel);
+    if (kept != static_cast<int>(relabel.size()) - 1) DropUnkeptRegions(result.labels, relabel, &f);
   }
   FieldQuality(quality, &f, options.count_residues && !labelled_first ? &result.residues : nullptr);
   const int levels = options.quality_levels;
