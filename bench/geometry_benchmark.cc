@@ -14,6 +14,7 @@
 #include <tbb/global_control.h>
 
 #include <cmath>
+#include <cstdlib>
 #include <limits>
 #include <memory>
 #include <vector>
@@ -24,8 +25,12 @@ namespace {
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 
 // The real rig of the shared capture (projector k3 = 3.46): ../shared/data/slmaster-mono.
+// The captures folder is $FRINGE_SHARED_DATA_DIR when set, else the configured one; a missing
+// file stops the benchmark with the error naming it.
 Calibration RealCalibration() {
-  return ReadCalibration(std::string(FRINGE_SHARED_DATA_DIR) + "/slmaster-mono/calibration.json");
+  const char* env = std::getenv("FRINGE_SHARED_DATA_DIR");
+  const std::string dir = (env && *env) ? env : FRINGE_SHARED_DATA_DIR;
+  return ReadCalibration(dir + "/slmaster-mono/calibration.json");
 }
 
 // Camera 1280×1024 f = 1400, projector 1280×800 f = 1600, 150 mm baseline, 15° about y.

@@ -33,6 +33,24 @@ function(fringe_add_module)
           FILES_MATCHING PATTERN "*.h" PATTERN "*_test*" EXCLUDE)
 endfunction()
 
+# fringe_register_gtest(<ctest name> <target> <source> <timeout s>): registers a GoogleTest
+# binary with CTest. When its source reads a real capture (FRINGE_REQUIRE_SHARED_CAPTURE, in
+# suites named *RealCapture*), those suites run as an entry of their own,
+# `<ctest name>/real-capture`, which CTest reports as skipped when the capture is missing
+# (GoogleTest prints "[  SKIPPED ]"); the plain entry runs everything else.
+function(fringe_register_gtest ctest_name target source timeout)
+  file(STRINGS ${source} uses_capture REGEX "FRINGE_REQUIRE_SHARED_CAPTURE\\(")
+  if(uses_capture)
+    add_test(NAME ${ctest_name} COMMAND ${target} --gtest_filter=-*RealCapture*)
+    add_test(NAME ${ctest_name}/real-capture COMMAND ${target} --gtest_filter=*RealCapture*)
+    set_tests_properties(${ctest_name}/real-capture PROPERTIES
+      TIMEOUT ${timeout} LABELS real-capture SKIP_REGULAR_EXPRESSION "\\[  SKIPPED \\]")
+  else()
+    add_test(NAME ${ctest_name} COMMAND ${target})
+  endif()
+  set_tests_properties(${ctest_name} PROPERTIES TIMEOUT ${timeout})
+endfunction()
+
 # fringe_add_test(<module> <name> [extra libraries...]): builds <name>.cc of the current
 # folder into a GoogleTest binary registered with CTest as `<module>/<name>`.
 function(fringe_add_test module name)
@@ -45,8 +63,7 @@ function(fringe_add_test module name)
                                           GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     FRINGE_SHARED_DATA_DIR="${FRINGE_SHARED_DATA_DIR}")
-  add_test(NAME ${module}/${name} COMMAND ${target})
-  set_tests_properties(${module}/${name} PROPERTIES TIMEOUT 600)
+  fringe_register_gtest(${module}/${name} ${target} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cc 600)
 endfunction()
 
 # fringe_add_benchmark(<name> <source> <libraries...>): a Google Benchmark binary in bench/.
@@ -69,6 +86,5 @@ function(fringe_add_e2e_test topic name)
   target_link_libraries(${target} PRIVATE ${ARGN} GTest::gtest GTest::gmock GTest::gtest_main)
   target_compile_definitions(${target} PRIVATE
     FRINGE_SHARED_DATA_DIR="${FRINGE_SHARED_DATA_DIR}")
-  add_test(NAME e2e/${topic}/${name} COMMAND ${target})
-  set_tests_properties(e2e/${topic}/${name} PROPERTIES TIMEOUT 900)
+  fringe_register_gtest(e2e/${topic}/${name} ${target} ${CMAKE_CURRENT_SOURCE_DIR}/${name}.cc 900)
 endfunction()

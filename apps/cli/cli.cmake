@@ -3,7 +3,12 @@ target_link_libraries(fringe PRIVATE fringe::pipeline CLI11::CLI11 spdlog::spdlo
 install(TARGETS fringe RUNTIME DESTINATION bin)
 if(FRINGE_BUILD_TESTS)
   add_test(NAME cli/cli_test
-           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:fringe>
-                   ${FRINGE_SHARED_DATA_DIR})
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:fringe>)
   set_tests_properties(cli/cli_test PROPERTIES TIMEOUT 600)
+  # The real capture: skipped (exit 77) when it is missing, see cli_real_capture_test.sh.
+  add_test(NAME cli/cli_test/real-capture
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_real_capture_test.sh
+                   $<TARGET_FILE:fringe> ${FRINGE_SHARED_DATA_DIR})
+  set_tests_properties(cli/cli_test/real-capture PROPERTIES
+    TIMEOUT 600 LABELS real-capture SKIP_RETURN_CODE 77)
 endif()

@@ -1,10 +1,9 @@
 #!/usr/bin/env bash
 # End-to-end checks of the `fringe` binary as a user runs it: help, a small virtual scan
-# through simulate -> reconstruct -> evaluate, the real capture, and bad input giving one
-# clear line and exit code 2.
+# through simulate -> reconstruct -> evaluate, a reference-plane scanner, and bad input giving
+# one clear line and exit code 2. The real capture has its own script, cli_real_capture_test.sh.
 set -u
 fringe="$1"
-data="$2"
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
 passed=0
@@ -115,17 +114,6 @@ check "rp too few planes" expect_error "at least 3" calibrate-reference-plane \
 check "rp wrong geometry" expect_error "model" calibrate-reference-plane \
   --geometry "$rp/template/calibration.json" --reference "$rp/ref/scan.json" \
   --plane 1:"$rp/h1/scan.json" -o "$rp/x.json"
-
-# The real capture reconstructs with the default options.
-if [ -f "$data/slmaster-mono/scan.json" ]; then
-  check "real capture" "$fringe" -q reconstruct "$data/slmaster-mono/scan.json" \
-    -o "$work/real.ply" --report "$work/real.json"
-  check "real capture points" python3 -c "
-import json,sys; r=json.load(open('$work/real.json')); print('real points', r['points'], r['depth'])
-sys.exit(0 if r['points']>150000 and 650<r['depth']['mean_mm']<800 else 1)"
-else
-  echo "FAILED: real capture missing at $data/slmaster-mono"; failed=$((failed + 1))
-fi
 
 # Bad input: one line, exit code 2, naming what is wrong.
 echo '{"format": "fringe-scan/1", "images": []' > "$work/broken.json"

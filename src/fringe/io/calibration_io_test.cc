@@ -88,11 +88,9 @@ TEST(CalibrationIoTest, EveryLegalDistortionCountRoundTrips) {
   }
 }
 
-TEST(CalibrationIoTest, ReadsTheRealCalibration) {
-  const auto path = testing::SharedDataDir() / "slmaster-mono" / "calibration.json";
-  ASSERT_TRUE(std::filesystem::exists(path))
-      << path << " is missing: the shared captures must sit beside the repository (see README)";
-  const Calibration c = ReadCalibration(path);
+TEST(CalibrationIoRealCaptureTest, ReadsTheRealCalibration) {
+  FRINGE_REQUIRE_SHARED_CAPTURE(capture, "slmaster-mono");
+  const Calibration c = ReadCalibration(capture / "calibration.json");
   EXPECT_EQ(c.camera.width, 1280);
   EXPECT_EQ(c.camera.height, 1024);
   EXPECT_EQ(c.projector.width, 1920);

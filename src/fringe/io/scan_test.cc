@@ -264,11 +264,9 @@ TEST(LoadScanTest, CalibrationOverrideReplacesTheManifestsFile) {
   EXPECT_EQ(scan.calibration.projector.width, 256);
 }
 
-TEST(LoadScanTest, LoadsTheRealSlmasterScan) {
-  const auto path = testing::SharedDataDir() / "slmaster-mono" / "scan.json";
-  ASSERT_TRUE(std::filesystem::exists(path))
-      << path << " is missing: the shared captures must sit beside the repository (see README)";
-  const Scan scan = LoadScan(path);
+TEST(LoadScanRealCaptureTest, LoadsTheRealSlmasterScan) {
+  FRINGE_REQUIRE_SHARED_CAPTURE(capture, "slmaster-mono");
+  const Scan scan = LoadScan(capture / "scan.json");
   ASSERT_EQ(scan.images.size(), 18u);
   EXPECT_EQ(scan.bit_depth, 8);
   for (const cv::Mat& image : scan.images) {

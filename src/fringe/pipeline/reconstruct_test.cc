@@ -440,10 +440,9 @@ TEST(ReconstructTest, BlankImagesAreReported) {
 }
 
 // The real capture: 12-step x 32 periods + complementary Gray code, no white/black images.
-TEST(RealCaptureTest, SlmasterMonoReconstructsDenseAndConsistent) {
-  const auto manifest = testing::SharedDataDir() / "slmaster-mono" / "scan.json";
-  ASSERT_TRUE(std::filesystem::exists(manifest)) << manifest << " is missing";
-  const Scan scan = LoadScan(manifest);
+TEST(ReconstructRealCaptureTest, SlmasterMonoReconstructsDenseAndConsistent) {
+  FRINGE_REQUIRE_SHARED_CAPTURE(capture, "slmaster-mono");
+  const Scan scan = LoadScan(capture / "scan.json");
   const Reconstruction r = ReconstructScan(scan);
   EXPECT_GT(r.points, 150000);  // the relief covers ~2e5 pixels
   long depth_ok = 0, jumps = 0, neighbours = 0;
