@@ -1,7 +1,9 @@
 # Google Benchmark kernels, one binary per module: bench/<module>_benchmark.cc.
 foreach(module phase unwrap geometry sim pipeline)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${module}_benchmark.cc" AND TARGET fringe::${module})
-    fringe_add_benchmark(${module}_benchmark ${module}_benchmark.cc fringe::${module} fringe::io)
+    # The benchmarks render their inputs on the virtual scanner.
+    fringe_add_benchmark(${module}_benchmark ${module}_benchmark.cc fringe::${module} fringe::io
+                         fringe::sim)
   endif()
 endforeach()
 # Our side of bench/unwrap_peers.py (spatial unwrapping against scikit-image and OpenCV).

@@ -47,7 +47,7 @@ Frame LoadFrame(const std::vector<double>& periods, int steps, int gray_bits) {
 
 void Run(benchmark::State& state, const Frame& frame, bool repair) {
   ReconstructOptions options;
-  options.repair_fringe_orders = repair;
+  options.decode.repair_fringe_orders = repair;
   const Reconstructor reconstructor(frame.calibration, frame.patterns, options);
   Reconstruction r;
   reconstructor.Reconstruct(frame.images, &r);  // sizes the buffers

@@ -30,7 +30,8 @@ function(fringe_add_module)
   install(TARGETS ${target} EXPORT fringeTargets
           ARCHIVE DESTINATION lib LIBRARY DESTINATION lib)
   install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION include/fringe/${ARG_NAME}
-          FILES_MATCHING PATTERN "*.h" PATTERN "*_test*" EXCLUDE)
+          FILES_MATCHING PATTERN "*.h" PATTERN "*_test*" EXCLUDE PATTERN "*_internal.h" EXCLUDE
+          PATTERN "*_reference.h" EXCLUDE PATTERN "test_util.h" EXCLUDE)
 endfunction()
 
 # fringe_register_gtest(<ctest name> <target> <source> <timeout s>): registers a GoogleTest

@@ -1,5 +1,16 @@
-add_executable(fringe main.cc)
-target_link_libraries(fringe PRIVATE fringe::pipeline CLI11::CLI11 spdlog::spdlog)
+add_executable(fringe
+  main.cc
+  commands.cc
+  cli_common.cc
+  patterns_command.cc
+  simulate_command.cc
+  reconstruct_command.cc
+  evaluate_command.cc
+  calibrate_command.cc
+  calibrate_gamma_command.cc
+  calibrate_reference_plane_command.cc
+  demo_command.cc)
+target_link_libraries(fringe PRIVATE fringe::jobs CLI11::CLI11 spdlog::spdlog)
 install(TARGETS fringe RUNTIME DESTINATION bin)
 if(FRINGE_BUILD_TESTS)
   add_test(NAME cli/cli_test

@@ -3,14 +3,14 @@
 // reference plane and of planes at known heights (or one inclined plane) by the job behind
 // `fringe calibrate-reference-plane`, then the half-sphere reconstructed by the job behind
 // `fringe reconstruct --calibration` and compared with the simulator's ground truth.
-#include "fringe/pipeline/reference_plane_job.h"
+#include "fringe/jobs/reference_plane_job.h"
 
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 #include "fringe/io/calibration_io.h"
 #include "fringe/io/ground_truth.h"
+#include "fringe/jobs/jobs.h"
 #include "fringe/pattern/pattern_set.h"
-#include "fringe/pipeline/jobs.h"
 #include "fringe/sim/scene.h"
 #include "fringe/sim/simulator.h"
 

@@ -116,7 +116,7 @@ TEST(ShotNoise, ReconstructionMeetsTheNoiseLawWithTheEffectiveSigma) {
   const std::vector<PatternSpec> patterns = MakePatternSet(set);
   const Simulation sim = Simulate(scene, patterns);
   ReconstructOptions options;
-  options.min_modulation_8bit = 0.5;  // a 12-bit image in a 16-bit container
+  options.decode.min_modulation_8bit = 0.5;  // a 12-bit image in a 16-bit container
   const Reconstructor reconstructor(scene.calibration, patterns, options);
   Reconstruction r;
   reconstructor.Reconstruct(sim.images, &r);

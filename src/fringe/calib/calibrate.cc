@@ -21,35 +21,11 @@ namespace {
 namespace fs = std::filesystem;
 constexpr double kRadToDeg = 180.0 / M_PI;
 
-struct Group {
-  Axis axis;
-  double periods;
-  std::vector<cv::Mat> frames;
-  std::vector<double> shifts;
-  std::string Name() const {
-    std::ostringstream s;
-    s << ToString(axis) << " " << periods;
-    return s.str();
-  }
-};
-
-std::vector<Group> GroupSinusoids(std::span<const cv::Mat> images,
-                                  std::span<const PatternSpec> patterns) {
-  std::vector<Group> groups;
-  for (size_t i = 0; i < patterns.size(); ++i) {
-    const PatternSpec& p = patterns[i];
-    if (p.kind != PatternKind::kSinusoid) continue;
-    auto it = std::find_if(groups.begin(), groups.end(), [&](const Group& g) {
-      return g.axis == p.axis && g.periods == p.periods;
-    });
-    if (it == groups.end()) {
-      groups.push_back({p.axis, p.periods, {}, {}});
-      it = groups.end() - 1;
-    }
-    it->frames.push_back(images[i]);
-    it->shifts.push_back(p.shift);
-  }
-  return groups;
+// A sinusoid group's name in the report: "<axis> <periods>", e.g. "x 32".
+std::string GroupName(const SinusoidGroup& group) {
+  std::ostringstream s;
+  s << ToString(group.axis) << " " << group.periods;
+  return s.str();
 }
 
 double Rms(const std::vector<cv::Point2f>& r) {
@@ -96,79 +72,50 @@ struct ViewData {
 
 }  // namespace
 
-bool DecodeOptions::IsValid(std::string* why) const {
-  if (!(min_modulation_8bit > 0 && std::isfinite(min_modulation_8bit))) {
-    if (why != nullptr) *why = "min_modulation_8bit: must be finite and > 0";
-    return false;
-  }
-  return hierarchical.IsValid(why);
-}
-
 ProjectorCoordinates DecodeProjectorCoordinates(std::span<const cv::Mat> images,
                                                 std::span<const PatternSpec> patterns,
                                                 int projector_width,
                                                 int projector_height,
                                                 const DecodeOptions& options) {
-  std::string why;
-  FRINGE_CHECK(options.IsValid(&why)) << "decode options: " << why;
   FRINGE_CHECK_EQ(images.size(), patterns.size()) << "decode: images and patterns";
   FRINGE_CHECK(projector_width > 0 && projector_height > 0)
       << "decode: projector size " << projector_width << "x" << projector_height;
   FRINGE_CHECK(!images.empty()) << "decode: no images";
+  DecodeOptions all_axes = options;
+  all_axes.all_axes = true;  // a board's features map to (u, v): both axes
+  const cv::Size projector(projector_width, projector_height);
+  const Decoder decoder(patterns, images[0].size(), projector, all_axes);
+  DecodedScan decoded;
+  decoder.Decode(images, &decoded);
   ProjectorCoordinates out;
-  double best_level = -1;
-  for (size_t i = 0; i < patterns.size(); ++i) {
-    if (patterns[i].kind == PatternKind::kFlat && patterns[i].level > best_level) {
-      best_level = patterns[i].level;
-      out.white = images[i];
-    }
-  }
+  const int white = BrightestFlatImage(patterns);
+  if (white >= 0) out.white = images[white];
   const cv::Size size = images[0].size();
   out.u = cv::Mat_<float>(size, NAN);
   out.v = cv::Mat_<float>(size, NAN);
   out.valid = cv::Mat_<uint8_t>(size, uint8_t{1});
-  const std::vector<Group> groups = GroupSinusoids(images, patterns);
-  FRINGE_CHECK(!groups.empty()) << "decode: no sinusoid patterns (calibration needs fringes "
-                                   "along x and/or y)";
-  const double scale = images[0].depth() == CV_16U ? 257.0 : 1.0;
-  PhaseShiftOptions phase_options;
-  phase_options.min_modulation = static_cast<float>(options.min_modulation_8bit * scale);
-  for (Axis axis : {Axis::kX, Axis::kY}) {
-    std::vector<WrappedLevel> levels;
-    std::vector<WrappedPhase> phases;
-    for (const Group& g : groups) {
-      if (g.axis != axis) continue;
-      FRINGE_CHECK_GE(g.frames.size(), 3u)
-          << "decode: sinusoid group " << g.Name() << " has fewer than 3 shifts";
-      phases.push_back(ComputeWrappedPhase(g.frames, g.shifts, phase_options));
-      levels.push_back({phases.back().phase, phases.back().valid, g.periods});
-    }
-    if (levels.empty()) continue;
-    const double finest = std::max_element(levels.begin(), levels.end(), [](auto& a, auto& b) {
-                            return a.periods < b.periods;
-                          })->periods;
-    if (out.modulation.empty() || axis == Axis::kX) {
-      for (size_t i = 0; i < levels.size(); ++i) {
-        if (levels[i].periods == finest) out.modulation = phases[i].modulation;
-      }
-    }
-    const UnwrappedPhase abs = UnwrapHierarchical(levels, options.hierarchical);
-    const double extent = axis == Axis::kX ? projector_width : projector_height;
-    const double k = extent / (2 * M_PI * abs.periods);
+  out.modulation = decoded.modulation;
+  const ScanPlan& plan = decoder.plan();
+  for (size_t a = 0; a < plan.axes.size() && a < 2; ++a) {
+    const UnwrappedPhase& abs = a == 0 ? decoded.absolute : decoded.absolute_secondary;
+    const Axis axis = plan.axes[a].axis;
+    const double k = decoder.Extent(axis) / (2 * M_PI * abs.periods);
     cv::Mat_<float>& coord = axis == Axis::kX ? out.u : out.v;
-    for (int y = 0; y < size.height; ++y) {
-      const float* ph = abs.phase[y];
-      const uint8_t* ok = abs.valid[y];
-      float* c = coord[y];
-      uint8_t* valid = out.valid[y];
-      for (int x = 0; x < size.width; ++x) {
-        if (ok[x]) {
-          c[x] = static_cast<float>(ph[x] * k);
-        } else {
-          valid[x] = 0;
+    ParallelForRows(size.height, [&](int y0, int y1) {
+      for (int y = y0; y < y1; ++y) {
+        const float* ph = abs.phase[y];
+        const uint8_t* ok = abs.valid[y];
+        float* c = coord[y];
+        uint8_t* valid = out.valid[y];
+        for (int x = 0; x < size.width; ++x) {
+          if (ok[x]) {
+            c[x] = static_cast<float>(ph[x] * k);
+          } else {
+            valid[x] = 0;
+          }
         }
       }
-    }
+    });
   }
   return out;
 }
@@ -327,22 +274,20 @@ SystemCalibration CalibrateSystem(const BoardCaptureSet& captures,
       // to make the per-frame shifts identifiable. Frames are cropped to the board.
       const cv::Rect roi =
           cv::boundingRect(hull) & cv::Rect(0, 0, camera_size.width, camera_size.height);
-      const std::vector<Group> groups = GroupSinusoids(cap.images, cap.patterns);
-      for (const Group& g : groups) {
-        if (g.frames.size() < 3) continue;
-        bool finest = true;
-        for (const Group& other : groups)
-          finest = finest && !(other.axis == g.axis && other.periods > g.periods);
-        if (!finest) continue;
+      const ScanPlan plan = PlanScan(cap.patterns, options.decode.unwrap);
+      for (const AxisPlan& axis : plan.axes) {
+        const SinusoidGroup& g = plan.sinusoids[axis.finest_group];
+        if (g.images.size() < 3 || !g.ShiftsKnown()) continue;
         std::vector<cv::Mat> cropped;
-        for (const cv::Mat& f : g.frames) cropped.push_back(f(roi));
+        for (int image : g.images) cropped.push_back(cap.images[image](roi));
         PhaseShiftEstimationOptions po;
-        po.min_modulation = static_cast<float>(options.decode.min_modulation_8bit *
-                                               (g.frames[0].depth() == CV_16U ? 257.0 : 1.0));
+        po.min_modulation =
+            static_cast<float>(options.decode.min_modulation_8bit *
+                               (cap.images[g.images[0]].depth() == CV_16U ? 257.0 : 1.0));
         const PhaseShiftEstimate est = EstimatePhaseShifts(cropped, g.shifts, mask(roi), po);
         if (!est.converged) continue;
-        shift_sums[g.Name()].push_back(est.shifts);
-        nominal[g.Name()] = g.shifts;
+        shift_sums[GroupName(g)].push_back(est.shifts);
+        nominal[GroupName(g)] = g.shifts;
       }
     }
     report.views.push_back(view);

@@ -11,10 +11,10 @@
 #include "fringe/calib/board.h"
 #include "fringe/calib/board_capture.h"
 #include "fringe/core/progress.h"
+#include "fringe/decode/decoder.h"
 #include "fringe/geometry/camera.h"
 #include "fringe/pattern/pattern.h"
 #include "fringe/phase/phase_shift.h"
-#include "fringe/unwrap/temporal.h"
 
 #include <nlohmann/json.hpp>
 #include <opencv2/core.hpp>
@@ -36,19 +36,12 @@ struct ProjectorCoordinates {
   cv::Mat_<float> modulation;  ///< H×W, B of the finest x (else y) frequency, input units.
 };
 
-struct DecodeOptions {
-  /// Fringe modulation B below this marks a pixel invalid, 8-bit grey levels (scaled by 257
-  /// for 16-bit images), > 0.
-  double min_modulation_8bit = 3.0;
-  HierarchicalOptions hierarchical;
-  bool IsValid(std::string* why) const;
-};
-
-/// Decodes multi-frequency N-step sinusoids (grouped by axis and periods, each group >= 3
-/// shifts, the coarsest of each axis <= 1 period) into projector coordinates by least-squares
-/// phase shifting and hierarchical unwrapping. Throws InvalidArgumentError when the images and
-/// patterns differ in count, a group has fewer than 3 frames, no sinusoid is present, or an
-/// axis cannot be unwrapped (coarsest > 1 period; Gray code is not decoded here).
+/// Decodes a fringe sequence into projector coordinates through the one scan decoder
+/// (decode/decoder.h DecodeAbsolutePhase, every decodable axis): any pattern family the
+/// reconstruction accepts (multi-frequency sinusoids, Gray code + phase, one frequency +
+/// marker, unknown shifts), then u = Φ·W_p/(2π·periods) and v likewise. Throws
+/// InvalidArgumentError when the images and patterns differ in count, the projector size is
+/// not positive, or nothing can be decoded (naming what is missing).
 ProjectorCoordinates DecodeProjectorCoordinates(std::span<const cv::Mat> images,
                                                 std::span<const PatternSpec> patterns,
                                                 int projector_width,

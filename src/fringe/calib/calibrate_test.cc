@@ -4,7 +4,9 @@
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 #include "fringe/io/calibration_io.h"
+#include "fringe/pattern/pattern_set.h"
 #include "fringe/sim/scene.h"
+#include "fringe/sim/simulator.h"
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
@@ -38,11 +40,50 @@ TEST(DecodeProjectorCoordinatesTest, RejectsBadInput) {
   patterns.push_back(PatternSpec::Flat(0.0));
   EXPECT_THROW_MSG(DecodeProjectorCoordinates(images, patterns, 100, 100),
                    InvalidArgumentError,
-                   "no sinusoid patterns");
+                   "the scan has no sinusoid images");
   patterns[1] = PatternSpec::Sinusoid(Axis::kX, 1, 0);
   EXPECT_THROW_MSG(DecodeProjectorCoordinates(images, patterns, 100, 100),
                    InvalidArgumentError,
-                   "fewer than 3 shifts");
+                   "at least 3 phase shifts are needed");
+}
+
+// Board captures decode through the scan decoder, so any pattern family works for them, not
+// only multi-frequency sinusoids: here Gray code + phase on both axes. Against the
+// simulator's true projector pixel, a fringe-order error is a whole period (40 px); noise at
+// σ = 0.5 DN is ~0.02 px, so every decoded pixel must lie within a quarter period.
+TEST(DecodeProjectorCoordinatesTest, DecodesGrayCodeOnBothAxes) {
+  Scene scene = WithCameraWidth(MakeBuiltInScene("plane"), 320);
+  scene.sensor.noise_sigma_dn = 0.5;
+  PatternSetOptions set;
+  set.axes = {Axis::kX, Axis::kY};
+  set.periods = {32};
+  set.steps = 8;
+  set.gray_bits = -1;
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Simulation sim = Simulate(scene, patterns);
+  DecodeOptions options;
+  options.significant_bits = scene.sensor.bit_depth;
+  const ProjectorCoordinates c = DecodeProjectorCoordinates(sim.images,
+                                                            patterns,
+                                                            scene.calibration.projector.width,
+                                                            scene.calibration.projector.height,
+                                                            options);
+  const double quarter_u = 0.25 * scene.calibration.projector.width / 32.0;
+  const double quarter_v = 0.25 * scene.calibration.projector.height / 32.0;
+  long lit = 0, decoded = 0, wrong = 0;
+  for (int y = 0; y < c.valid.rows; ++y) {
+    for (int x = 0; x < c.valid.cols; ++x) {
+      if (!sim.truth.lit_visible(y, x)) continue;
+      ++lit;
+      if (!c.valid(y, x)) continue;
+      ++decoded;
+      const cv::Vec2f truth = sim.truth.projector_uv(y, x);
+      wrong +=
+          std::abs(c.u(y, x) - truth[0]) > quarter_u || std::abs(c.v(y, x) - truth[1]) > quarter_v;
+    }
+  }
+  EXPECT_EQ(wrong, 0);
+  EXPECT_GE(static_cast<double>(decoded) / lit, 0.97);
 }
 
 TEST(CalibrateSystemTest, TooFewViewsIsABadVerdictWithTheReason) {

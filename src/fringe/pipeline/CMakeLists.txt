@@ -1,8 +1,7 @@
+# The reconstruction engine: links no simulator, calibration, evaluation, GUI or Python.
 fringe_add_module(NAME pipeline
-  SOURCES scan_plan.cc decode_pass.cc reconstruct.cc jobs.cc reference_plane_job.cc
-  PUBLIC_DEPS fringe::phase fringe::unwrap fringe::geometry fringe::io fringe::sim fringe::calib
-              fringe::eval
-              nlohmann_json::nlohmann_json
-  PRIVATE_DEPS opencv_imgcodecs)
-fringe_add_test(pipeline scan_plan_test)
-fringe_add_test(pipeline reconstruct_test)
+  SOURCES reconstruct.cc
+  PUBLIC_DEPS fringe::core fringe::pattern fringe::phase fringe::unwrap fringe::decode
+              fringe::geometry fringe::io opencv_core
+  PRIVATE_DEPS TBB::tbb)
+fringe_add_test(pipeline reconstruct_test fringe::sim fringe::eval)

@@ -141,7 +141,7 @@ TEST(ReconstructTest, SinglePassEqualsStageByStage) {
   const std::vector<PatternSpec> patterns = MakePatternSet(set);
   const Simulation sim = Simulate(scene, patterns);
   ReconstructOptions staged_options;
-  staged_options.single_pass = false;
+  staged_options.decode.single_pass = false;
   Reconstruction fused, staged;
   Reconstructor(scene.calibration, patterns).Reconstruct(sim.images, &fused);
   Reconstructor(scene.calibration, patterns, staged_options).Reconstruct(sim.images, &staged);
@@ -222,7 +222,7 @@ TEST(ReconstructTest, SingleFrequencyWithMarkerChoosesSpatialUnwrapping) {
     const std::vector<PatternSpec> patterns = MakePatternSet(set);  // 4 fringes + marker
     const Simulation sim = Simulate(scene, patterns);
     ReconstructOptions options;
-    options.significant_bits = scene.sensor.bit_depth;  // as a scan.json's "bit_depth" says
+    options.decode.significant_bits = scene.sensor.bit_depth;  // as a scan.json's "bit_depth" says
     const Reconstructor reconstructor(scene.calibration, patterns, options);
     EXPECT_EQ(reconstructor.plan().PrimaryAxis().method, UnwrapMethod::kSpatial) << name;
     Reconstruction r;
@@ -269,7 +269,7 @@ TEST(ReconstructTest, FourierAndTwoPlusOneReconstructWithAMarker) {
       images.push_back(sim.images[i]);
     }
     ReconstructOptions options;
-    options.phase_method = c.method;
+    options.decode.phase.method = c.method;
     const Reconstructor reconstructor(scene.calibration, patterns, options);
     EXPECT_EQ(reconstructor.plan().PrimaryAxis().method, UnwrapMethod::kSpatial);
     Reconstruction r;
@@ -281,12 +281,12 @@ TEST(ReconstructTest, FourierAndTwoPlusOneReconstructWithAMarker) {
     EXPECT_LE(e.rms_over_predicted, 2.5) << ToString(c.method);
   }
   ReconstructOptions ftp;
-  ftp.phase_method = PhaseMethod::kFtpOrthogonal;
+  ftp.decode.phase.method = PhaseMethod::kFtpOrthogonal;
   EXPECT_THROW_MSG(Reconstructor(scene.calibration, std::vector<PatternSpec>{all[0], all[4]}, ftp),
                    InvalidArgumentError,
                    "needs exactly one image and one image of the same frequency along the other");
   ReconstructOptions two;
-  two.phase_method = PhaseMethod::kTwoPlusOne;
+  two.decode.phase.method = PhaseMethod::kTwoPlusOne;
   const std::vector<PatternSpec> no_flats(all.begin(), all.begin() + 5);
   EXPECT_THROW_MSG(Reconstructor(scene.calibration, no_flats, two),
                    InvalidArgumentError,
@@ -333,7 +333,7 @@ TEST(ReconstructTest, OrthogonalFourierReconstructs) {
                                              PatternSpec::Marker(Axis::kX, 640)};
   const Simulation sim = Simulate(scene, patterns);
   ReconstructOptions options;
-  options.phase_method = PhaseMethod::kFtpOrthogonal;
+  options.decode.phase.method = PhaseMethod::kFtpOrthogonal;
   const Reconstructor reconstructor(scene.calibration, patterns, options);
   Reconstruction r;
   reconstructor.Reconstruct(sim.images, &r);

@@ -1,4 +1,4 @@
-#include "fringe/pipeline/jobs.h"
+#include "fringe/jobs/jobs.h"
 
 #include "fringe/calib/board_capture.h"
 #include "fringe/calib/calibrate.h"
@@ -10,8 +10,8 @@
 #include "fringe/io/pattern_json.h"
 #include "fringe/io/preview.h"
 #include "fringe/io/scan.h"
+#include "fringe/jobs/reference_plane_job.h"
 #include "fringe/phase/gamma.h"
-#include "fringe/pipeline/reference_plane_job.h"
 #include "fringe/sim/scene.h"
 #include "fringe/sim/simulator.h"
 
@@ -234,7 +234,9 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
   std::vector<PatternSpec> patterns;
   for (const ScanImage& image : scan.manifest.images) patterns.push_back(image.pattern);
   ReconstructOptions options = job.options;
-  if (options.significant_bits == 0) options.significant_bits = scan.significant_bits;
+  if (options.decode.significant_bits == 0) {
+    options.decode.significant_bits = scan.significant_bits;
+  }
   const Reconstructor reconstructor(scan.calibration, patterns, options);
   Reconstruction r;
   reconstructor.Reconstruct(scan.images, &r, progress);

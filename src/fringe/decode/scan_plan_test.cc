@@ -1,4 +1,4 @@
-#include "fringe/pipeline/scan_plan.h"
+#include "fringe/decode/scan_plan.h"
 
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"

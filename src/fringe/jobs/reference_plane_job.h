@@ -4,16 +4,18 @@
 //                                       or quadratic) or of one inclined plane, written as a
 //                                       fringe-calibration/1 "reference-plane" file;
 //   `fringe reconstruct` with such a file: absolute phase, carrier removal, height, points.
-// The phase of every scan is decoded from multi-frequency N-step sinusoids along the
-// fringe-coding axis (hierarchical temporal unwrapping, the coarsest at most one period), as
-// for board captures (calib/calibrate.h DecodeProjectorCoordinates).
+// The phase of every scan is decoded along the fringe-coding axis by the one scan decoder
+// (decode/decoder.h), as for object scans and board captures: multi-frequency sinusoids, Gray
+// code + phase, FTP and unknown shifts alike. (A marker line needs the projector size, which
+// a reference-plane system does not have.)
 #pragma once
 
 #include "fringe/core/progress.h"
+#include "fringe/decode/decoder.h"
 #include "fringe/geometry/reference_plane.h"
 #include "fringe/io/calibration_io.h"
+#include "fringe/jobs/jobs.h"
 #include "fringe/pattern/pattern.h"
-#include "fringe/pipeline/jobs.h"
 
 #include <Eigen/Core>
 #include <nlohmann/json.hpp>
@@ -36,13 +38,14 @@ struct AxisPhase {
   int images = 0;  ///< images of the scan.
 };
 
-/// Reads `manifest` (fringe-scan/1) and its images (each must be camera_size) and decodes the
-/// absolute phase along `axis`. Errors name the manifest and image: no sinusoid along the
-/// axis, sizes differing from the calibration's camera, a set that cannot be unwrapped.
+/// Reads `manifest` (fringe-scan/1) and its images of `axis` (each must be camera_size) and
+/// decodes the absolute phase along `axis` with the scan decoder (decode/decoder.h, no
+/// projector size). Errors name the manifest and image: no sinusoid along the axis, sizes
+/// differing from the calibration's camera, a set that cannot be decoded.
 AxisPhase DecodeScanPhase(const std::filesystem::path& manifest,
                           const cv::Size& camera_size,
                           Axis axis,
-                          double min_modulation_8bit,
+                          const DecodeOptions& options,
                           const ProgressCallback& progress = {});
 
 /// Phase-height calibration methods of `fringe calibrate-reference-plane`.

@@ -1,4 +1,4 @@
-#include "fringe/pipeline/decode_pass.h"
+#include "fringe/decode/decode_pass.h"
 
 #include "fringe/core/error.h"
 

@@ -1,8 +1,8 @@
-#include "fringe/pipeline/reference_plane_job.h"
+#include "fringe/jobs/reference_plane_job.h"
 
-#include "fringe/calib/calibrate.h"
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
+#include "fringe/decode/decoder.h"
 #include "fringe/geometry/triangulation.h"
 #include "fringe/io/ply.h"
 #include "fringe/io/scan.h"
@@ -192,7 +192,7 @@ cv::Mat_<float> RobustFitCarrier(const cv::Mat_<float>& phase,
 AxisPhase DecodeScanPhase(const fs::path& manifest_path,
                           const cv::Size& camera_size,
                           Axis axis,
-                          double min_modulation_8bit,
+                          const DecodeOptions& options,
                           const ProgressCallback& progress) {
   const ScanManifest manifest = ReadScanManifest(manifest_path);
   std::vector<cv::Mat> images;
@@ -202,10 +202,11 @@ AxisPhase DecodeScanPhase(const fs::path& manifest_path,
   double best_level = -1;
   for (size_t i = 0; i < manifest.images.size(); ++i) {
     const ScanImage& entry = manifest.images[i];
+    // The images of the fringe-coding axis (sinusoids, Gray code, marker) and the flats.
+    const bool flat = entry.pattern.kind == PatternKind::kFlat;
     const bool sinusoid =
         entry.pattern.kind == PatternKind::kSinusoid && entry.pattern.axis == axis;
-    const bool flat = entry.pattern.kind == PatternKind::kFlat;
-    if (!sinusoid && !flat) continue;
+    if (!flat && entry.pattern.axis != axis) continue;
     const fs::path file = Resolve(entry.file, manifest_path);
     cv::Mat image = ReadCameraImage(file);
     if (image.size() != camera_size) {
@@ -229,30 +230,21 @@ AxisPhase DecodeScanPhase(const fs::path& manifest_path,
   }
   FRINGE_CHECK_AS(FormatError, out.periods > 0)
       << manifest_path.string() << ": no sinusoid along " << ToString(axis)
-      << " (reference-plane scans need multi-frequency N-step sinusoids along the fringe-coding "
-         "axis, the coarsest at most one period)";
+      << " (reference-plane scans need fringes along the fringe-coding axis)";
   out.bit_depth = images.front().depth() == CV_16U ? 16 : 8;
-  DecodeOptions decode;
-  decode.min_modulation_8bit = min_modulation_8bit;
-  ProjectorCoordinates coords;
+  DecodedScan decoded;
   try {
-    // With an extent of 1 the decoded coordinate is Φ / (2π·periods) of the finest group.
-    coords = DecodeProjectorCoordinates(images, patterns, 1, 1, decode);
+    // The phase alone: no projector size (a scan with a marker line is refused, naming it).
+    decoded = DecodeAbsolutePhase(images, patterns, cv::Size(0, 0), options);
   } catch (const Error& e) {
     FRINGE_THROW(FormatError) << manifest_path.string() << ": " << e.what();
   }
-  const cv::Mat_<float>& c = axis == Axis::kX ? coords.u : coords.v;
-  cv::Mat_<float> phase(c.size(), kNaN);
-  const double k = 2 * M_PI * out.periods;
-  for (int y = 0; y < c.rows; ++y) {
-    for (int x = 0; x < c.cols; ++x) {
-      if (coords.valid(y, x) && std::isfinite(c(y, x)))
-        phase(y, x) = static_cast<float>(c(y, x) * k);
-    }
-  }
-  // Pixel-wise temporal unwrapping fails now and then (the fringe order is off by one, a
-  // height error of a whole fringe): keep a pixel only when at least half of its valid
-  // 8-neighbours (and at least two) agree with it to within π.
+  out.periods = decoded.absolute.periods;
+  const cv::Mat_<float>& phase = decoded.absolute.phase;  // NaN where invalid
+  const cv::Mat_<float>& c = phase;
+  // A last guard against a fringe order off by one (a height error of a whole fringe) that
+  // the decoder's order checks let through: keep a pixel only when at least half of its
+  // valid 8-neighbours (and at least two) agree with it to within π.
   out.phase = cv::Mat_<float>(c.size(), kNaN);
   out.valid = cv::Mat_<uint8_t>(c.size(), uint8_t{0});
   ParallelForRows(c.rows, [&](int y0, int y1) {
@@ -365,6 +357,8 @@ nlohmann::json RunCalibrateReferencePlaneJob(const CalibrateReferencePlaneJob& j
   sys.geometry = ReadReferencePlaneCalibration(job.geometry);
   sys.fringe_axis = job.axis;
   const cv::Size size(sys.geometry.camera.width, sys.geometry.camera.height);
+  DecodeOptions decode;
+  decode.min_modulation_8bit = job.min_modulation_8bit;
   const bool inclined =
       job.method == PhaseHeightFit::kInclined || job.method == PhaseHeightFit::kInclinedQuadratic;
   if (job.method == PhaseHeightFit::kLinear) {
@@ -397,7 +391,7 @@ nlohmann::json RunCalibrateReferencePlaneJob(const CalibrateReferencePlaneJob& j
   const int total = 1 + static_cast<int>(job.planes.size()) + (inclined ? 1 : 0);
   int done = 0;
   stage("decode calibration scans", done, total);
-  const AxisPhase ref = DecodeScanPhase(job.reference, size, job.axis, job.min_modulation_8bit);
+  const AxisPhase ref = DecodeScanPhase(job.reference, size, job.axis, decode);
   stage("decode calibration scans", ++done, total);
   sys.fringe_periods = ref.periods;
   sys.reference_phase = ref.phase;
@@ -405,7 +399,7 @@ nlohmann::json RunCalibrateReferencePlaneJob(const CalibrateReferencePlaneJob& j
   std::vector<cv::Mat_<float>> dphis;
   std::vector<double> heights;
   for (const auto& [h, path] : job.planes) {
-    const AxisPhase p = DecodeScanPhase(path, size, job.axis, job.min_modulation_8bit);
+    const AxisPhase p = DecodeScanPhase(path, size, job.axis, decode);
     FRINGE_CHECK_AS(FormatError, p.periods == ref.periods)
         << path.string() << ": finest fringe " << p.periods << " periods, the reference scan's "
         << ref.periods << " (calibration scans must share the patterns)";
@@ -430,7 +424,7 @@ nlohmann::json RunCalibrateReferencePlaneJob(const CalibrateReferencePlaneJob& j
     case PhaseHeightFit::kInclined:
     case PhaseHeightFit::kInclinedQuadratic: {
       sys.method = PhaseHeightMethod::kInclinedPlane;
-      const AxisPhase p = DecodeScanPhase(job.inclined, size, job.axis, job.min_modulation_8bit);
+      const AxisPhase p = DecodeScanPhase(job.inclined, size, job.axis, decode);
       FRINGE_CHECK_AS(FormatError, p.periods == ref.periods)
           << job.inclined.string() << ": finest fringe " << p.periods
           << " periods, the reference scan's " << ref.periods;
@@ -527,8 +521,7 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   } catch (const Error& e) {
     FRINGE_THROW(InvalidArgumentError) << "--carrier: " << e.what();
   }
-  const double min_mod = job.options.min_modulation_8bit;
-  const AxisPhase scan = DecodeScanPhase(job.scan, size, axis, min_mod, progress);
+  const AxisPhase scan = DecodeScanPhase(job.scan, size, axis, job.options.decode, progress);
   const auto decoded = std::chrono::steady_clock::now();
 
   cv::Mat_<float> dphi;
@@ -536,7 +529,7 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   if (carrier == CarrierRemoval::kReferenceSubtraction) {
     cv::Mat_<float> ref;
     if (!job.reference_scan.empty()) {
-      const AxisPhase r = DecodeScanPhase(job.reference_scan, size, axis, min_mod);
+      const AxisPhase r = DecodeScanPhase(job.reference_scan, size, axis, job.options.decode);
       FRINGE_CHECK_AS(FormatError, r.periods == scan.periods)
           << job.reference_scan.string() << ": finest fringe " << r.periods
           << " periods, the scan's " << scan.periods;
@@ -572,7 +565,8 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   const long points = cv::countNonZero(valid);
   FRINGE_CHECK_AS(FormatError, points > 0)
       << job.scan.string() << ": no valid point (no fringe modulation above "
-      << job.options.min_modulation_8bit << " grey levels, or ΔΦ outside the calibrated model)";
+      << job.options.decode.min_modulation_8bit
+      << " grey levels, or ΔΦ outside the calibrated model)";
   const auto computed = std::chrono::steady_clock::now();
 
   if (!job.cloud.empty()) {

@@ -13,8 +13,8 @@
 // as the stage-by-stage path.
 #pragma once
 
+#include "fringe/decode/scan_plan.h"
 #include "fringe/phase/phase_shift.h"
-#include "fringe/pipeline/scan_plan.h"
 #include "fringe/unwrap/temporal.h"
 
 #include <opencv2/core.hpp>

@@ -1,0 +1,19 @@
+// The command table: the one place that lists the `fringe` subcommands, in help order.
+#include "command.h"
+
+namespace fringe::cli {
+
+std::vector<std::unique_ptr<Command>> MakeCommands() {
+  std::vector<std::unique_ptr<Command>> commands;
+  commands.push_back(MakePatternsCommand());
+  commands.push_back(MakeSimulateCommand());
+  commands.push_back(MakeReconstructCommand());
+  commands.push_back(MakeEvaluateCommand());
+  commands.push_back(MakeCalibrateCommand());
+  commands.push_back(MakeCalibrateGammaCommand());
+  commands.push_back(MakeCalibrateReferencePlaneCommand());
+  commands.push_back(MakeDemoCommand());
+  return commands;
+}
+
+}  // namespace fringe::cli
