@@ -18,19 +18,10 @@ if [ ! -f "$capture/scan.json" ]; then
   echo "SKIPPED: $msg"
   exit 77
 fi
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-passed=0
-failed=0
-check() {  # check NAME COMMAND...
-  local name="$1"
-  shift
-  if "$@"; then passed=$((passed + 1)); else failed=$((failed + 1)); echo "FAILED: $name"; fi
-}
+source "$(dirname "$0")/../../tests/lib/check.sh"
 check "real capture" "$fringe" -q reconstruct "$capture/scan.json" \
   -o "$work/real.ply" --report "$work/real.json"
 check "real capture points" python3 -c "
 import json,sys; r=json.load(open('$work/real.json')); print('real points', r['points'], r['depth'])
 sys.exit(0 if r['points']>150000 and 650<r['depth']['mean_mm']<800 else 1)"
-echo "$passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish

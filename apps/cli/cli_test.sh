@@ -4,15 +4,7 @@
 # one clear line and exit code 2. The real capture has its own script, cli_real_capture_test.sh.
 set -u
 fringe="$1"
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-passed=0
-failed=0
-check() {  # check NAME COMMAND...
-  local name="$1"
-  shift
-  if "$@"; then passed=$((passed + 1)); else failed=$((failed + 1)); echo "FAILED: $name"; fi
-}
+source "$(dirname "$0")/../../tests/lib/check.sh"
 expect_error() {  # expect_error "message substring" ARGS...
   local want="$1"
   shift
@@ -123,5 +115,4 @@ check "unknown kind" expect_error "unknown" reconstruct "$work/sim/unknown.json"
 check "bad periods" expect_error "--periods" simulate --periods 1,x -o "$work/y"
 check "unknown scene" expect_error "scene" simulate --scene nosuchscene -o "$work/y"
 
-echo "$passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish

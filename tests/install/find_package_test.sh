@@ -4,15 +4,7 @@ set -u
 build="$1"
 consumer="$2"
 cmake="$3"
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
-passed=0
-failed=0
-check() {  # check NAME COMMAND...
-  local name="$1"
-  shift
-  if "$@"; then passed=$((passed + 1)); else failed=$((failed + 1)); echo "FAILED: $name"; fi
-}
+source "$(dirname "$0")/../lib/check.sh"
 check "install" "$cmake" --install "$build" --prefix "$work/prefix"
 check "engine headers" test -f "$work/prefix/include/fringe/pipeline/reconstruct.h" \
   -a -f "$work/prefix/include/fringe/decode/decoder.h"
@@ -29,5 +21,4 @@ check "run" "$work/consumer/fringe_consumer"
 needed=$(readelf -d "$work/consumer/fringe_consumer" 2>/dev/null | grep NEEDED)
 check "readelf" test -n "$needed"
 check "no embree or assimp" bash -c "! printf '%s\n' \"$needed\" | grep -Eiq 'embree|assimp'"
-echo "$passed passed, $failed failed"
-[ "$failed" -eq 0 ]
+finish
