@@ -608,7 +608,9 @@ TEST(TriangulatorTest, ListedPixelsMatchTheFullMap) {
     options.polynomial_degree = step ? 5 : 3;
     options.newton_step = step;
     const Triangulator tri(calibration, ProjectorCoordinate::kColumn, options);
-    if (!step) EXPECT_GT(tri.summary().newton_pixels, 0);
+    if (!step) {
+      EXPECT_GT(tri.summary().newton_pixels, 0);
+    }
     const PointMap full = tri.Triangulate(truth.coord);
     std::vector<int> indices;
     std::vector<float> coords;
