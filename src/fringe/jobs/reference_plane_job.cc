@@ -199,7 +199,6 @@ AxisPhase DecodeScanPhase(const fs::path& manifest_path,
   std::vector<PatternSpec> patterns;
   AxisPhase out;
   out.images = static_cast<int>(manifest.images.size());
-  double best_level = -1;
   for (size_t i = 0; i < manifest.images.size(); ++i) {
     const ScanImage& entry = manifest.images[i];
     // The images of the fringe-coding axis (sinusoids, Gray code, marker) and the flats.
@@ -219,10 +218,6 @@ AxisPhase DecodeScanPhase(const fs::path& manifest_path,
       FRINGE_THROW(FormatError) << manifest_path.string() << ": images[" << i << "] ("
                                 << file.string() << ") differs in bit depth from the first";
     }
-    if (flat && entry.pattern.level > best_level) {
-      best_level = entry.pattern.level;
-      out.texture = image;
-    }
     if (sinusoid) out.periods = std::max(out.periods, entry.pattern.periods);
     images.push_back(std::move(image));
     patterns.push_back(entry.pattern);
@@ -232,6 +227,8 @@ AxisPhase DecodeScanPhase(const fs::path& manifest_path,
       << manifest_path.string() << ": no sinusoid along " << ToString(axis)
       << " (reference-plane scans need fringes along the fringe-coding axis)";
   out.bit_depth = images.front().depth() == CV_16U ? 16 : 8;
+  const int white = BrightestFlatImage(patterns);
+  if (white >= 0) out.texture = images[white];
   DecodedScan decoded;
   try {
     // The phase alone: no projector size (a scan with a marker line is refused, naming it).
