@@ -1,6 +1,7 @@
 #include "fringe/calib/board.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 #include "fringe/io/json_util.h"
 
 #include <Eigen/Dense>
@@ -43,64 +44,54 @@ int AutoWindow(const std::vector<cv::Point2f>& points, int cols) {
 
 }  // namespace
 
-const char* ToString(BoardKind kind) {
-  return kind == BoardKind::kCheckerboard ? "checkerboard" : "circle-grid";
-}
+namespace {
+
+constexpr NamedValue<BoardKind> kBoardKindNames[] = {{BoardKind::kCheckerboard, "checkerboard"},
+                                                     {BoardKind::kCircleGrid, "circle-grid"}};
+constexpr NamedValue<CornerRefinement> kCornerRefinementNames[] = {
+    {CornerRefinement::kSubPix, "subpix"},
+    {CornerRefinement::kPointSymmetry, "point-symmetry"},
+    {CornerRefinement::kHilbert, "hilbert"}};
+
+}  // namespace
+
+const char* ToString(BoardKind kind) { return NameOf(kBoardKindNames, kind); }
 
 BoardKind ParseBoardKind(const std::string& name) {
-  if (name == "checkerboard") return BoardKind::kCheckerboard;
-  if (name == "circle-grid") return BoardKind::kCircleGrid;
-  FRINGE_THROW(InvalidArgumentError)
-      << "unknown board kind \"" << name << "\" (expected checkerboard or circle-grid)";
+  return ParseName(kBoardKindNames, name, "board kind");
 }
 
 const char* ToString(CornerRefinement refinement) {
-  switch (refinement) {
-    case CornerRefinement::kSubPix:
-      return "subpix";
-    case CornerRefinement::kPointSymmetry:
-      return "point-symmetry";
-    case CornerRefinement::kHilbert:
-      return "hilbert";
-  }
-  return "?";
+  return NameOf(kCornerRefinementNames, refinement);
 }
 
 CornerRefinement ParseCornerRefinement(const std::string& name) {
-  if (name == "subpix") return CornerRefinement::kSubPix;
-  if (name == "point-symmetry") return CornerRefinement::kPointSymmetry;
-  if (name == "hilbert") return CornerRefinement::kHilbert;
-  FRINGE_THROW(InvalidArgumentError) << "unknown corner refinement \"" << name
-                                     << "\" (expected subpix, point-symmetry or hilbert)";
+  return ParseName(kCornerRefinementNames, name, "corner refinement");
 }
 
 bool BoardSpec::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why != nullptr) *why = m;
-    return false;
-  };
   std::ostringstream s;
   if (cols < 2 || rows < 2 || cols > 1000 || rows > 1000) {
     s << "cols, rows: must be in [2, 1000] (got " << cols << "x" << rows << ")";
-    return fail(s.str());
+    return Fail(why, s.str());
   }
   if (!(std::isfinite(pitch_mm) && pitch_mm > 0)) {
     s << "pitch_mm: must be finite and > 0 (got " << pitch_mm << ")";
-    return fail(s.str());
+    return Fail(why, s.str());
   }
   if (!(std::isfinite(circle_diameter_mm) && circle_diameter_mm >= 0 &&
         circle_diameter_mm < pitch_mm)) {
     s << "circle_diameter_mm: must be in [0, pitch_mm) (got " << circle_diameter_mm << ")";
-    return fail(s.str());
+    return Fail(why, s.str());
   }
   if (!(std::isfinite(margin_mm) && margin_mm >= 0)) {
     s << "margin_mm: must be finite and >= 0 (got " << margin_mm << ")";
-    return fail(s.str());
+    return Fail(why, s.str());
   }
   if (!(light_albedo > 0 && light_albedo <= 1 && dark_albedo >= 0 && dark_albedo < light_albedo)) {
     s << "albedo: expected 0 <= dark_albedo < light_albedo <= 1 (got " << dark_albedo << ", "
       << light_albedo << ")";
-    return fail(s.str());
+    return Fail(why, s.str());
   }
   return true;
 }

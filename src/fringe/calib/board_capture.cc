@@ -112,25 +112,24 @@ PatternSetOptions BoardCaptureOptions::DefaultPatterns() {
 }
 
 bool BoardCaptureOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why != nullptr) *why = m;
-    return false;
-  };
   std::string sub;
-  if (!board.IsValid(&sub)) return fail("board: " + sub);
-  if (!patterns.IsValid(&sub)) return fail("patterns: " + sub);
+  if (!board.IsValid(&sub)) return Fail(why, "board: " + sub);
+  if (!patterns.IsValid(&sub)) return Fail(why, "patterns: " + sub);
   if (poses < 1 || poses > 1000)
-    return fail("poses: must be in [1, 1000] (got " + std::to_string(poses) + ")");
-  if (!(projector_dn > 0 && std::isfinite(projector_dn))) return fail("projector_dn: must be > 0");
-  if (!(ambient_dn >= 0 && std::isfinite(ambient_dn))) return fail("ambient_dn: must be >= 0");
-  if (!(black_level >= 0 && black_level < 1)) return fail("black_level: must be in [0, 1)");
+    return Fail(why, "poses: must be in [1, 1000] (got " + std::to_string(poses) + ")");
+  if (!(projector_dn > 0 && std::isfinite(projector_dn)))
+    return Fail(why, "projector_dn: must be > 0");
+  if (!(ambient_dn >= 0 && std::isfinite(ambient_dn))) return Fail(why, "ambient_dn: must be >= 0");
+  if (!(black_level >= 0 && black_level < 1)) return Fail(why, "black_level: must be in [0, 1)");
   if (!(noise_sigma_dn >= 0 && std::isfinite(noise_sigma_dn)))
-    return fail("noise_sigma_dn: must be >= 0");
+    return Fail(why, "noise_sigma_dn: must be >= 0");
   if (supersampling < 1 || supersampling > 32)
-    return fail("supersampling: must be in [1, 32] (got " + std::to_string(supersampling) + ")");
+    return Fail(why,
+                "supersampling: must be in [1, 32] (got " + std::to_string(supersampling) + ")");
   if (bit_depth != 8 && bit_depth != 16)
-    return fail("bit_depth: must be 8 or 16 (got " + std::to_string(bit_depth) + ")");
-  if (!(max_tilt_deg > 0 && max_tilt_deg < 80)) return fail("max_tilt_deg: must be in (0, 80)");
+    return Fail(why, "bit_depth: must be 8 or 16 (got " + std::to_string(bit_depth) + ")");
+  if (!(max_tilt_deg > 0 && max_tilt_deg < 80))
+    return Fail(why, "max_tilt_deg: must be in (0, 80)");
   return true;
 }
 

@@ -164,23 +164,19 @@ std::vector<cv::Point2f> MapFeaturesToProjector(const ProjectorCoordinates& coor
 }
 
 bool CalibrationOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why != nullptr) *why = m;
-    return false;
-  };
   std::string sub;
-  if (!detection.IsValid(&sub)) return fail("detection: " + sub);
-  if (!decode.IsValid(&sub)) return fail("decode: " + sub);
+  if (!detection.IsValid(&sub)) return Fail(why, "detection: " + sub);
+  if (!decode.IsValid(&sub)) return Fail(why, "decode: " + sub);
   if (homography_half_px < 0 || homography_half_px > 200)
-    return fail("homography_half_px: must be in [0, 200]");
-  if (min_homography_pixels < 8) return fail("min_homography_pixels: must be >= 8");
-  if (min_views < 3) return fail("min_views: must be >= 3 (Zhang's method needs 3 views)");
-  if (recommended_views < min_views) return fail("recommended_views: must be >= min_views");
+    return Fail(why, "homography_half_px: must be in [0, 200]");
+  if (min_homography_pixels < 8) return Fail(why, "min_homography_pixels: must be >= 8");
+  if (min_views < 3) return Fail(why, "min_views: must be >= 3 (Zhang's method needs 3 views)");
+  if (recommended_views < min_views) return Fail(why, "recommended_views: must be >= min_views");
   if (!(max_view_rms_px > 0) || !(max_rms_px > 0))
-    return fail("max_view_rms_px, max_rms_px: must be > 0");
+    return Fail(why, "max_view_rms_px, max_rms_px: must be > 0");
   if (!(min_tilt_spread_deg >= 0 && min_tilt_spread_deg < 90))
-    return fail("min_tilt_spread_deg: must be in [0, 90)");
-  if (!(max_focal_rel_std > 0)) return fail("max_focal_rel_std: must be > 0");
+    return Fail(why, "min_tilt_spread_deg: must be in [0, 90)");
+  if (!(max_focal_rel_std > 0)) return Fail(why, "max_focal_rel_std: must be > 0");
   return true;
 }
 

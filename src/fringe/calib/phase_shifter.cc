@@ -11,15 +11,11 @@
 namespace fringe {
 
 bool PhaseShiftEstimationOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why != nullptr) *why = m;
-    return false;
-  };
-  if (max_iterations < 1) return fail("max_iterations: must be >= 1");
-  if (!(tolerance_rad > 0)) return fail("tolerance_rad: must be > 0");
-  if (!(min_modulation >= 0)) return fail("min_modulation: must be >= 0");
+  if (max_iterations < 1) return Fail(why, "max_iterations: must be >= 1");
+  if (!(tolerance_rad > 0)) return Fail(why, "tolerance_rad: must be > 0");
+  if (!(min_modulation >= 0)) return Fail(why, "min_modulation: must be >= 0");
   if (!(max_phase_concentration > 0 && max_phase_concentration < 1)) {
-    return fail("max_phase_concentration: must be in (0, 1)");
+    return Fail(why, "max_phase_concentration: must be in (0, 1)");
   }
   return true;
 }

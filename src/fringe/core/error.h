@@ -44,6 +44,13 @@ class FormatError : public Error {
   using Error::Error;
 };
 
+/// For IsValid(std::string* why): stores `message` in `why` (when not null) and returns false.
+///   if (width <= 0) return Fail(why, "width must be > 0");
+inline bool Fail(std::string* why, std::string message) {
+  if (why != nullptr) *why = std::move(message);
+  return false;
+}
+
 namespace internal {
 
 /// Collects a message and throws `E` when the full expression ends.

@@ -1,6 +1,7 @@
 #include "fringe/decode/scan_plan.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 
 #include <algorithm>
 #include <cmath>
@@ -9,27 +10,20 @@
 
 namespace fringe {
 
-const char* ToString(UnwrapMethod method) {
-  switch (method) {
-    case UnwrapMethod::kAuto:
-      return "auto";
-    case UnwrapMethod::kHierarchical:
-      return "hierarchical";
-    case UnwrapMethod::kGrayCode:
-      return "gray";
-    case UnwrapMethod::kSpatial:
-      return "spatial";
-  }
-  return "?";
-}
+namespace {
+
+constexpr NamedValue<UnwrapMethod> kUnwrapMethodNames[] = {
+    {UnwrapMethod::kAuto, "auto"},
+    {UnwrapMethod::kHierarchical, "hierarchical"},
+    {UnwrapMethod::kGrayCode, "gray"},
+    {UnwrapMethod::kSpatial, "spatial"}};
+
+}  // namespace
+
+const char* ToString(UnwrapMethod method) { return NameOf(kUnwrapMethodNames, method); }
 
 UnwrapMethod ParseUnwrapMethod(const std::string& name) {
-  if (name == "auto") return UnwrapMethod::kAuto;
-  if (name == "hierarchical") return UnwrapMethod::kHierarchical;
-  if (name == "gray") return UnwrapMethod::kGrayCode;
-  if (name == "spatial") return UnwrapMethod::kSpatial;
-  FRINGE_THROW(InvalidArgumentError)
-      << "unwrap method \"" << name << "\": expected auto, hierarchical, gray or spatial";
+  return ParseName(kUnwrapMethodNames, name, "unwrap method");
 }
 
 namespace {

@@ -109,9 +109,10 @@ TEST(ScanPlanTest, BadPatternSetsNameWhatIsMissing) {
   EXPECT_THROW_MSG(PlanScan(std::vector<PatternSpec>{PatternSpec::Flat(1)}),
                    InvalidArgumentError,
                    "no sinusoid images");
-  EXPECT_THROW_MSG(ParseUnwrapMethod("planar"),
-                   InvalidArgumentError,
-                   "expected auto, hierarchical, gray or spatial");
+  EXPECT_THROW_MSG(
+      ParseUnwrapMethod("planar"),
+      InvalidArgumentError,
+      "unknown unwrap method \"planar\" (expected one of auto, hierarchical, gray, spatial)");
 }
 
 // One frequency with a marker image: auto picks spatial unwrapping; without the marker the

@@ -229,16 +229,13 @@ std::string Text(double value) {
 }  // namespace
 
 bool EvaluationOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& message) {
-    if (why != nullptr) *why = message;
-    return false;
-  };
   if (!(std::isfinite(gross_outlier_mm) && gross_outlier_mm > 0.0)) {
-    return fail("gross_outlier_mm must be finite and > 0, got " + std::to_string(gross_outlier_mm));
+    return Fail(why,
+                "gross_outlier_mm must be finite and > 0, got " + std::to_string(gross_outlier_mm));
   }
   if (!(form_drop_fraction >= 0.0 && form_drop_fraction < 0.5)) {
-    return fail("form_drop_fraction must be in [0, 0.5), got " +
-                std::to_string(form_drop_fraction));
+    return Fail(
+        why, "form_drop_fraction must be in [0, 0.5), got " + std::to_string(form_drop_fraction));
   }
   return true;
 }

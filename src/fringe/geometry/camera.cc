@@ -1,5 +1,6 @@
 #include "fringe/geometry/camera.h"
 
+#include "fringe/core/error.h"
 #include "fringe/geometry/distortion.h"
 
 #include <Eigen/Dense>
@@ -127,11 +128,6 @@ namespace {
 
 const char* const kDistNames[14] = {
     "k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tx", "ty"};
-
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
 
 template <typename T>
 std::string Str(const T& value) {

@@ -1,6 +1,7 @@
 #include "fringe/io/calibration_io.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 #include "fringe/io/float_tiff.h"
 #include "fringe/io/json_util.h"
 
@@ -386,50 +387,41 @@ std::string ReadCalibrationModel(const std::filesystem::path& path) {
   return model == nullptr ? std::string("pinhole") : AsString(*model, KeyName(top, "model"));
 }
 
-const char* ToString(PhaseHeightMethod method) {
-  switch (method) {
-    case PhaseHeightMethod::kGeometry:
-      return "geometry";
-    case PhaseHeightMethod::kPerPixel:
-      return "per-pixel";
-    case PhaseHeightMethod::kInclinedPlane:
-      return "inclined-plane";
-  }
-  return "?";
-}
+namespace {
+
+constexpr NamedValue<PhaseHeightMethod> kPhaseHeightMethodNames[] = {
+    {PhaseHeightMethod::kGeometry, "geometry"},
+    {PhaseHeightMethod::kPerPixel, "per-pixel"},
+    {PhaseHeightMethod::kInclinedPlane, "inclined-plane"}};
+
+}  // namespace
+
+const char* ToString(PhaseHeightMethod method) { return NameOf(kPhaseHeightMethodNames, method); }
 
 PhaseHeightMethod ParsePhaseHeightMethod(const std::string& name) {
-  for (PhaseHeightMethod m : {PhaseHeightMethod::kGeometry,
-                              PhaseHeightMethod::kPerPixel,
-                              PhaseHeightMethod::kInclinedPlane}) {
-    if (name == ToString(m)) return m;
-  }
-  FRINGE_THROW(InvalidArgumentError) << "unknown phase-height method \"" << name
-                                     << "\" (expected geometry, per-pixel or inclined-plane)";
+  return ParseName(kPhaseHeightMethodNames, name, "phase-height method");
 }
 
 bool ReferencePlaneSystem::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why != nullptr) *why = m;
-    return false;
-  };
   std::string sub;
-  if (!geometry.IsValid(&sub)) return fail("reference_plane: " + sub);
+  if (!geometry.IsValid(&sub)) return Fail(why, "reference_plane: " + sub);
   const cv::Size size(geometry.camera.width, geometry.camera.height);
   if (!(fringe_periods >= 0 && std::isfinite(fringe_periods)))
-    return fail("phase_height.fringe.periods: must be finite and >= 0");
+    return Fail(why, "phase_height.fringe.periods: must be finite and >= 0");
   if (!reference_phase.empty() && reference_phase.size() != size)
-    return fail("reference_phase: size differs from the camera's");
+    return Fail(why, "reference_phase: size differs from the camera's");
   if (method == PhaseHeightMethod::kPerPixel) {
-    if (maps.degree != 1 && maps.degree != 2) return fail("phase_height.degree: must be 1 or 2");
+    if (maps.degree != 1 && maps.degree != 2)
+      return Fail(why, "phase_height.degree: must be 1 or 2");
     for (const cv::Mat_<float>* m : {&maps.a, &maps.b, &maps.c}) {
-      if (m->size() != size) return fail("phase_height.maps: a, b, c must have the camera's size");
+      if (m->size() != size)
+        return Fail(why, "phase_height.maps: a, b, c must have the camera's size");
     }
   }
   if (method == PhaseHeightMethod::kInclinedPlane && !inclined.p.allFinite())
-    return fail("phase_height.p: must be finite");
+    return Fail(why, "phase_height.p: must be finite");
   if (method == PhaseHeightMethod::kInclinedPlane && !(inclined.p.head<3>().norm() > 0))
-    return fail("phase_height.p: p0, p1, p2 all zero");
+    return Fail(why, "phase_height.p: p0, p1, p2 all zero");
   return true;
 }
 

@@ -24,4 +24,17 @@ std::string ReadWholeFile(const std::filesystem::path& path,
   return bytes;
 }
 
+void CreateFolder(const std::filesystem::path& folder) {
+  std::error_code error;
+  std::filesystem::create_directories(folder, error);
+  if (error || !std::filesystem::is_directory(folder)) {
+    FRINGE_THROW(IoError) << folder.string() << ": cannot create folder (" << error.message()
+                          << ")";
+  }
+}
+
+void CreateParentFolder(const std::filesystem::path& path) {
+  if (path.has_parent_path()) CreateFolder(path.parent_path());
+}
+
 }  // namespace fringe::io_internal

@@ -1,4 +1,4 @@
-// Whole-file reading shared by the io readers.
+// Whole-file reading and folder creation shared by the io readers and writers (and the jobs).
 #pragma once
 
 #include <filesystem>
@@ -11,5 +11,12 @@ namespace fringe::io_internal {
 std::string ReadWholeFile(const std::filesystem::path& path,
                           const std::string& label,
                           const char* what = "a file");
+
+/// Creates `folder` and its parents when missing. Throws IoError "<folder>: cannot create
+/// folder (<reason>)".
+void CreateFolder(const std::filesystem::path& folder);
+
+/// Creates the folder `path` will be written into, when it has one.
+void CreateParentFolder(const std::filesystem::path& path);
 
 }  // namespace fringe::io_internal

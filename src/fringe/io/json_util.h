@@ -27,8 +27,12 @@ nlohmann::json ReadJsonFile(const std::filesystem::path& path);
 /// name the key they belong to.
 bool IsNonFiniteLiteral(const nlohmann::json& value, std::string* spelled);
 
-/// Writes `json` pretty-printed (1-space indent) with a trailing newline; IoError on failure.
-void WriteJsonFile(const nlohmann::ordered_json& json, const std::filesystem::path& path);
+/// Writes `json` pretty-printed (`indent` spaces) with a trailing newline, creating the
+/// parent folder when missing; IoError naming the path on failure. A nlohmann::json (sorted
+/// keys) converts implicitly, keeping its order.
+void WriteJsonFile(const nlohmann::ordered_json& json,
+                   const std::filesystem::path& path,
+                   int indent = 1);
 
 /// Name of `key` inside the value named `parent` ("f.json:" + "R" -> "f.json: R",
 /// "f.json: camera" + "K" -> "f.json: camera.K").

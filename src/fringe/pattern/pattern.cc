@@ -1,6 +1,7 @@
 #include "fringe/pattern/pattern.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 
 #include <algorithm>
 #include <cmath>
@@ -12,11 +13,6 @@ namespace fringe {
 namespace {
 
 constexpr int kMaxGrayBits = 24;
-
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
 
 void CheckSpec(const PatternSpec& spec, const char* function) {
   std::string why;
@@ -183,29 +179,19 @@ std::string PatternSpec::Describe() const {
   return s.str();
 }
 
-const char* ToString(PatternKind kind) {
-  switch (kind) {
-    case PatternKind::kSinusoid:
-      return "sinusoid";
-    case PatternKind::kGray:
-      return "gray";
-    case PatternKind::kFlat:
-      return "flat";
-    case PatternKind::kMarker:
-      return "marker";
-  }
-  return "unknown";
-}
+namespace {
 
-const char* ToString(Axis axis) {
-  switch (axis) {
-    case Axis::kX:
-      return "x";
-    case Axis::kY:
-      return "y";
-  }
-  return "unknown";
-}
+constexpr NamedValue<PatternKind> kPatternKindNames[] = {{PatternKind::kSinusoid, "sinusoid"},
+                                                         {PatternKind::kGray, "gray"},
+                                                         {PatternKind::kFlat, "flat"},
+                                                         {PatternKind::kMarker, "marker"}};
+constexpr NamedValue<Axis> kAxisNames[] = {{Axis::kX, "x"}, {Axis::kY, "y"}};
+
+}  // namespace
+
+const char* ToString(PatternKind kind) { return NameOf(kPatternKindNames, kind); }
+
+const char* ToString(Axis axis) { return NameOf(kAxisNames, axis); }
 
 int GrayStripe(double coord, int extent, int bits) {
   if (extent <= 0) {

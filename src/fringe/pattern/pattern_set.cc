@@ -8,18 +8,14 @@
 namespace fringe {
 
 bool PatternSetOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& message) {
-    if (why) *why = message;
-    return false;
-  };
-  if (axes.empty()) return fail("axes: at least one axis is needed");
-  if (periods.empty()) return fail("periods: at least one frequency is needed");
+  if (axes.empty()) return Fail(why, "axes: at least one axis is needed");
+  if (periods.empty()) return Fail(why, "periods: at least one frequency is needed");
   for (double p : periods) {
-    if (!(p > 0.0) || !std::isfinite(p)) return fail("periods: each must be finite and > 0");
+    if (!(p > 0.0) || !std::isfinite(p)) return Fail(why, "periods: each must be finite and > 0");
   }
-  if (steps < 3) return fail("steps: at least 3 phase shifts per frequency are needed");
-  if (gray_bits < -1 || gray_bits > 24) return fail("gray_bits: expected -1, 0 or 1..24");
-  if (!std::isfinite(marker_px)) return fail("marker_px: must be finite (< 0 = no marker)");
+  if (steps < 3) return Fail(why, "steps: at least 3 phase shifts per frequency are needed");
+  if (gray_bits < -1 || gray_bits > 24) return Fail(why, "gray_bits: expected -1, 0 or 1..24");
+  if (!std::isfinite(marker_px)) return Fail(why, "marker_px: must be finite (< 0 = no marker)");
   return true;
 }
 

@@ -1,6 +1,7 @@
 // Helpers shared by the phase methods (not installed API).
 #pragma once
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/phase/fast_atan2.h"
 #include "fringe/phase/phase_shift.h"
@@ -115,12 +116,6 @@ inline constexpr int kBlock = 256;
   }
 }
 
-/// x wrapped into (−π, π].
-inline double WrapAngle(double x) {
-  constexpr double kTwoPi = 2.0 * std::numbers::pi;
-  double r = std::remainder(x, kTwoPi);
-  if (r <= -std::numbers::pi) r += kTwoPi;
-  return r;
-}
+using fringe::WrapAngle;  // core/angles.h
 
 }  // namespace fringe::phase_internal

@@ -22,11 +22,6 @@ namespace {
 constexpr int kMaxFrames = 255;  // `samples` is uint8
 constexpr int kChunk = 256;      // pixels per inner block; its buffers stay in L1
 
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
-
 std::string TypeName(int type) { return cv::typeToString(type); }
 
 // Conditioning of a symmetric positive semi-definite 3×3 normal matrix N = XᵀX from its

@@ -1,6 +1,8 @@
 #include "fringe/phase/quality_map.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 #include "fringe/core/parallel.h"
 
 #include <opencv2/imgproc.hpp>
@@ -11,10 +13,6 @@
 
 namespace fringe {
 namespace {
-
-constexpr float kTwoPi = 2.0f * std::numbers::pi_v<float>;
-
-inline float Wrap(float x) { return x - kTwoPi * std::nearbyint(x / kTwoPi); }
 
 const cv::Mat& Need(const cv::Mat& m, const char* name, const cv::Size& size) {
   FRINGE_CHECK(!m.empty()) << "ComputeQualityMap: " << name << " is needed and empty";
@@ -60,11 +58,11 @@ cv::Mat_<float> PhaseDerivativeVariance(const cv::Mat& phase,
     for (int x = 0; x < cols; ++x) {
       if (!mask(y, x)) continue;
       if (x + 1 < cols && mask(y, x + 1)) {
-        dx(y, x) = Wrap(p[x + 1] - p[x]);
+        dx(y, x) = WrapAngleFast(p[x + 1] - p[x]);
         wx(y, x) = 1.0f;
       }
       if (pd != nullptr && mask(y + 1, x)) {
-        dy(y, x) = Wrap(pd[x] - p[x]);
+        dy(y, x) = WrapAngleFast(pd[x] - p[x]);
         wy(y, x) = 1.0f;
       }
     }
@@ -100,7 +98,7 @@ cv::Mat_<float> SecondDifference(const cv::Mat& phase, const cv::Mat_<uint8_t>& 
     for (int y = y0; y < y1; ++y) {
       for (int x = 0; x < cols; ++x) {
         if (!mask(y, x)) continue;
-        const float c = Wrap(phase.at<float>(y, x));
+        const float c = WrapAngleFast(phase.at<float>(y, x));
         float sum = 0.0f;
         int count = 0;
         auto ok = [&](int yy, int xx) {
@@ -108,8 +106,8 @@ cv::Mat_<float> SecondDifference(const cv::Mat& phase, const cv::Mat_<uint8_t>& 
         };
         auto add = [&](int ya, int xa, int yb, int xb) {
           if (!ok(ya, xa) || !ok(yb, xb)) return;
-          const float d =
-              Wrap(Wrap(phase.at<float>(ya, xa)) - c) - Wrap(c - Wrap(phase.at<float>(yb, xb)));
+          const float d = WrapAngleFast(WrapAngleFast(phase.at<float>(ya, xa)) - c) -
+                          WrapAngleFast(c - WrapAngleFast(phase.at<float>(yb, xb)));
           sum += d * d;
           ++count;
         };
@@ -128,35 +126,22 @@ cv::Mat_<float> SecondDifference(const cv::Mat& phase, const cv::Mat_<uint8_t>& 
 
 }  // namespace
 
-const char* ToString(QualityMapKind kind) {
-  switch (kind) {
-    case QualityMapKind::kModulation:
-      return "modulation";
-    case QualityMapKind::kModulationOverNoise:
-      return "snr";
-    case QualityMapKind::kPhaseDerivativeVariance:
-      return "pdv";
-    case QualityMapKind::kSecondDifference:
-      return "second-difference";
-  }
-  return "unknown";
-}
+namespace {
 
-std::vector<QualityMapKind> AllQualityMapKinds() {
-  return {QualityMapKind::kModulation,
-          QualityMapKind::kModulationOverNoise,
-          QualityMapKind::kPhaseDerivativeVariance,
-          QualityMapKind::kSecondDifference};
-}
+constexpr NamedValue<QualityMapKind> kQualityMapNames[] = {
+    {QualityMapKind::kModulation, "modulation"},
+    {QualityMapKind::kModulationOverNoise, "snr"},
+    {QualityMapKind::kPhaseDerivativeVariance, "pdv"},
+    {QualityMapKind::kSecondDifference, "second-difference"}};
+
+}  // namespace
+
+const char* ToString(QualityMapKind kind) { return NameOf(kQualityMapNames, kind); }
+
+std::vector<QualityMapKind> AllQualityMapKinds() { return AllValues(kQualityMapNames); }
 
 QualityMapKind ParseQualityMapKind(const std::string& name) {
-  std::ostringstream names;
-  for (QualityMapKind k : AllQualityMapKinds()) {
-    if (name == ToString(k)) return k;
-    names << (names.tellp() > 0 ? ", " : "") << ToString(k);
-  }
-  FRINGE_THROW(InvalidArgumentError)
-      << "unknown quality map \"" << name << "\" (expected one of " << names.str() << ")";
+  return ParseName(kQualityMapNames, name, "quality map");
 }
 
 bool QualityMapOptions::IsValid(std::string* why) const {

@@ -15,11 +15,6 @@
 namespace fringe {
 namespace {
 
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
-
 // Smooth window: 1 at r <= r0, 0 at r >= r1, raised cosine between (C¹).
 double Window(double r, double r0, double r1) {
   if (r <= r0) return 1.0;

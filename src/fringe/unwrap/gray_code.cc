@@ -1,5 +1,6 @@
 #include "fringe/unwrap/gray_code.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 
@@ -15,13 +16,6 @@ namespace {
 
 constexpr int kMaxBits = 24;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
-constexpr float kInvTwoPi = static_cast<float>(0.5 / std::numbers::pi);
-
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
 
 // stripe = -1 where not ok.
 void InvalidateStripes(const uint8_t* __restrict ok, int n, int32_t* __restrict stripe) {
@@ -122,10 +116,10 @@ void GrayUnwrapRow(const float* __restrict phi,
                    uint8_t* __restrict ok) {
   for (int x = 0; x < n; ++x) {
     const float t =
-        (stripe_cycles * static_cast<float>(stripe[x]) + offset_cycles) - phi[x] * kInvTwoPi;
+        (stripe_cycles * static_cast<float>(stripe[x]) + offset_cycles) - phi[x] * kInvTwoPiF;
     const float m = std::rint(t);
     const float mg = 0.5f - std::fabs(t - m);
-    const float unwrapped = phi[x] + kTwoPi * m;
+    const float unwrapped = phi[x] + kTwoPiF * m;
     // Bitwise & keeps the loop branch-free (vectorisable).
     const bool good = (stripe[x] >= 0) & (stripe[x] <= max_stripe) & (mg >= min_margin) &
                       (std::fabs(unwrapped) < 3.0e38f);

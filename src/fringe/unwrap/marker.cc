@@ -1,5 +1,6 @@
 #include "fringe/unwrap/marker.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 
 #include <algorithm>
@@ -12,7 +13,6 @@
 namespace fringe {
 namespace {
 
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 void CheckRelative(const SpatialUnwrapResult& relative, const char* function) {

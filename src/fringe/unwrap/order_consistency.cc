@@ -1,5 +1,6 @@
 #include "fringe/unwrap/order_consistency.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 
@@ -14,18 +15,11 @@
 namespace fringe {
 namespace {
 
-constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
 constexpr float kFourPi = static_cast<float>(4.0 * std::numbers::pi);
-constexpr float kInvTwoPi = static_cast<float>(0.5 / std::numbers::pi);
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr int kMaxRadius = 7;
 // Orders beyond this are not considered (float rint of larger values is not meaningful here).
 constexpr float kMaxOrder = 1.0e6f;
-
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
 
 struct Offset {
   int dx;
@@ -74,8 +68,8 @@ void CountPairsRow(const float* __restrict p,
     const float s = dn + dm;
     const bool usable = s == s;
     // round(t) == 0 <=> |t| <= 0.5 (ties round to even): the test Decide makes, exactly.
-    const bool supports_zero = (std::fabs(dn * kInvTwoPi) <= 0.5f) &
-                               (std::fabs(dm * kInvTwoPi) <= 0.5f) & (std::fabs(s) <= tol);
+    const bool supports_zero = (std::fabs(dn * kInvTwoPiF) <= 0.5f) &
+                               (std::fabs(dm * kInvTwoPiF) <= 0.5f) & (std::fabs(s) <= tol);
     total[x] += usable ? 1.0f : 0.0f;
     zero[x] += supports_zero ? 1.0f : 0.0f;
   }
@@ -157,8 +151,8 @@ class Repairer {
       const float s = dn + dm;
       if (!(s == s)) continue;
       ++total;
-      const float kn = std::rint(dn * kInvTwoPi);
-      const float km = std::rint(dm * kInvTwoPi);
+      const float kn = std::rint(dn * kInvTwoPiF);
+      const float km = std::rint(dm * kInvTwoPiF);
       if (kn != km || std::fabs(kn) > kMaxOrder || std::fabs(s - kFourPi * kn) > tol) continue;
       if (kn == 0.0f) {
         ++*zero;
@@ -246,7 +240,7 @@ class Repairer {
   void Apply(const std::vector<Correction>& corrections) {
     const int r = options_.window_radius;
     for (const Correction& c : corrections) {
-      phase_(c.y, c.x) += kTwoPi * static_cast<float>(c.order);
+      phase_(c.y, c.x) += kTwoPiF * static_cast<float>(c.order);
       const int y0 = std::max(0, c.y - r), y1 = std::min(rows_ - 1, c.y + r);
       const int x0 = std::max(0, c.x - r), x1 = std::min(cols_ - 1, c.x + r);
       for (int y = y0; y <= y1; ++y) {
@@ -305,7 +299,7 @@ bool OrderConsistencyOptions::IsValid(std::string* why) const {
   std::ostringstream s;
   if (window_radius < 1 || window_radius > kMaxRadius) {
     s << "window_radius must be in [1, " << kMaxRadius << "], got " << window_radius;
-  } else if (!(pair_tolerance_rad > 0.0f && pair_tolerance_rad < kTwoPi)) {
+  } else if (!(pair_tolerance_rad > 0.0f && pair_tolerance_rad < kTwoPiF)) {
     s << "pair_tolerance_rad must be in (0, 2π), got " << pair_tolerance_rad;
   } else if (!(min_agreement > 0.5f && min_agreement <= 1.0f)) {
     s << "min_agreement must be in (0.5, 1], got " << min_agreement;

@@ -1,5 +1,6 @@
 #include "fringe/unwrap/order_growth.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 
@@ -15,14 +16,11 @@
 namespace fringe {
 
 bool OrderGrowthOptions::IsValid(std::string* why) const {
-  auto fail = [&](const char* message) {
-    if (why) *why = message;
-    return false;
-  };
-  if (max_layers < 0) return fail("max_layers must be >= 0");
-  if (min_predictions < 1 || min_predictions > 8) return fail("min_predictions must be in [1, 8]");
+  if (max_layers < 0) return Fail(why, "max_layers must be >= 0");
+  if (min_predictions < 1 || min_predictions > 8)
+    return Fail(why, "min_predictions must be in [1, 8]");
   if (!(tolerance_rad > 0.0f && tolerance_rad < static_cast<float>(std::numbers::pi))) {
-    return fail("tolerance_rad must be in (0, π)");
+    return Fail(why, "tolerance_rad must be in (0, π)");
   }
   return true;
 }
@@ -87,7 +85,6 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
 
   static constexpr int kDirections[8][2] = {
       {-1, -1}, {-1, 0}, {-1, 1}, {0, -1}, {0, 1}, {1, -1}, {1, 0}, {1, 1}};
-  constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
   const int rows = wrapped.rows, cols = wrapped.cols;
   // Each layer decides every candidate on the map as it was before the layer, then applies
   // the decisions.
@@ -110,14 +107,14 @@ long GrowFringeOrders(const cv::Mat_<float>& wrapped,
           if (y2 < 0 || y2 >= rows || x2 < 0 || x2 >= cols) continue;
           if (!(*valid)(y1, x1) || !(*valid)(y2, x2)) continue;
           const float p = 2.0f * (*absolute)(y1, x1) - (*absolute)(y2, x2);
-          const float k = std::nearbyint((p - phi_wrapped) / kTwoPi);
+          const float k = std::nearbyint((p - phi_wrapped) / kTwoPiF);
           if (count > 0 && k != order) agree = false;
           order = k;
           predictions[count++] = p;
         }
         float result = std::numeric_limits<float>::quiet_NaN();
         if (agree && count >= options.min_predictions) {
-          const float phi = phi_wrapped + kTwoPi * order;
+          const float phi = phi_wrapped + kTwoPiF * order;
           bool close = true;
           for (int j = 0; j < count; ++j)
             close &= std::abs(phi - predictions[j]) < options.tolerance_rad;

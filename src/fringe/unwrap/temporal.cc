@@ -1,5 +1,6 @@
 #include "fringe/unwrap/temporal.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 
@@ -13,14 +14,7 @@
 namespace fringe {
 namespace {
 
-constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
-constexpr float kInvTwoPi = static_cast<float>(0.5 / std::numbers::pi);
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
 
 // Coarsest level of one row: Φ_0 = φ_0 mod 2π into [cut_low, cut_low + 2π); margin 0.5.
 // `valid` may be null (finite phases are valid).
@@ -33,7 +27,7 @@ void CoarseRow(const float* __restrict phi,
                uint8_t* __restrict ok) {
   for (int x = 0; x < n; ++x) {
     const float p = phi[x];
-    phi_out[x] = p - kTwoPi * std::floor((p - cut_low) * kInvTwoPi);
+    phi_out[x] = p - kTwoPiF * std::floor((p - cut_low) * kInvTwoPiF);
     margin[x] = 0.5f;
   }
   if (valid == nullptr) {
@@ -52,10 +46,10 @@ void FineRow(const float* __restrict phi,
              float* __restrict margin,
              uint8_t* __restrict ok) {
   for (int x = 0; x < n; ++x) {
-    const float t = (phi_out[x] * ratio - phi[x]) * kInvTwoPi;
+    const float t = (phi_out[x] * ratio - phi[x]) * kInvTwoPiF;
     const float k = std::rint(t);
     margin[x] = std::min(margin[x], 0.5f - std::fabs(t - k));
-    phi_out[x] = phi[x] + kTwoPi * k;
+    phi_out[x] = phi[x] + kTwoPiF * k;
   }
   if (valid != nullptr) {
     for (int x = 0; x < n; ++x) ok[x] &= valid[x] != 0 ? 1 : 0;
