@@ -260,25 +260,27 @@ BENCHMARK(BM_Atan2Only)
 // ---- Every method of RetrievePhase --------------------------------------------------------
 
 struct MethodCase {
-  PhaseMethod method;
-  int frames;
-  const char* shifts;  // "equal", "quarter" (k·90°), "flat" (2+1), "none" (FTP), "orthogonal"
+  const PhaseMethodInfo* method;
+  int frames;           // fringe frames, the extra image not counted
+  bool no_lut = false;  // ratio-3 without its error table
 };
 
-// Per method the frames it takes; ratio-3 appears twice (LUT and none).
-const MethodCase kMethodCases[] = {{PhaseMethod::kLeastSquares, 3, "equal"},
-                                   {PhaseMethod::kThreeStep, 3, "equal"},
-                                   {PhaseMethod::kRatio3, 3, "equal"},
-                                   {PhaseMethod::kRatio3, 3, "equal-nolut"},
-                                   {PhaseMethod::kLeastSquares, 4, "equal"},
-                                   {PhaseMethod::kFourStep, 4, "equal"},
-                                   {PhaseMethod::kHariharan5, 5, "quarter"},
-                                   {PhaseMethod::kSevenStep, 7, "quarter"},
-                                   {PhaseMethod::kCarre, 4, "unknown"},
-                                   {PhaseMethod::kAia, 4, "unknown"},
-                                   {PhaseMethod::kTwoPlusOne, 3, "flat"},
-                                   {PhaseMethod::kFtp, 1, "none"},
-                                   {PhaseMethod::kFtpOrthogonal, 2, "orthogonal"}};
+// Every row of the method table but auto, with the fringe frames it takes (4 for the methods
+// that estimate shifts or take any number), plus least squares at N = 4 and ratio-3 without
+// its table.
+const std::vector<MethodCase>& MethodCases() {
+  static const std::vector<MethodCase> cases = [] {
+    std::vector<MethodCase> all;
+    for (const PhaseMethodInfo& m : PhaseMethods()) {
+      if (m.method == PhaseMethod::kAuto) continue;
+      all.push_back({&m, m.estimates_shifts ? std::max(m.min_frames, 4) : m.min_frames});
+      if (m.method == PhaseMethod::kLeastSquares) all.push_back({&m, 4});
+      if (m.method == PhaseMethod::kRatio3) all.push_back({&m, 3, true});
+    }
+    return all;
+  }();
+  return cases;
+}
 
 constexpr int kSizes[2][2] = {{1280, 1024}, {4096, 3000}};
 
@@ -319,35 +321,39 @@ double TruePhase(int y, int x, int width) {
   return 2 * std::numbers::pi * 64.0 * width / 1280.0 * (x + 0.1 * y) / width;
 }
 
-// Args: case index into kMethodCases, size index into kSizes. Threads: all (2 on the VM).
+// Args: case index into MethodCases(), size index into kSizes. Threads: all (2 on the VM).
 void BM_PhaseMethod(benchmark::State& state) {
-  const MethodCase& c = kMethodCases[state.range(0)];
+  const MethodCase& c = MethodCases()[state.range(0)];
+  const PhaseMethodInfo& m = *c.method;
   const int width = kSizes[state.range(1)][0], height = kSizes[state.range(1)][1];
-  const std::string kind = c.shifts;
   std::vector<double> shifts, actual;
   for (int k = 0; k < c.frames; ++k) {
-    if (kind == "quarter") {
-      actual.push_back(k * std::numbers::pi / 2);
-    } else if (kind == "unknown") {
+    if (m.step_rad > 0.0) {
+      actual.push_back(k * m.step_rad);
+    } else if (m.estimates_shifts) {
       actual.push_back(k * 1.3);  // Carré's equal step, also fine for AIA
-    } else if (kind == "flat") {
+    } else if (m.extra == PhaseExtraImage::kMeanFlat) {
       actual.push_back(k * std::numbers::pi / 2);
     } else {
       actual.push_back(2 * std::numbers::pi * k / c.frames);
     }
   }
   shifts = actual;
-  if (kind == "unknown") shifts.assign(c.frames, kUnknownShift);
+  if (m.estimates_shifts) shifts.assign(c.frames, kUnknownShift);
   std::vector<cv::Mat> frames;
   for (int k = 0; k < c.frames; ++k) {
-    const bool flat = kind == "flat" && k == 2;
-    const bool orthogonal = kind == "orthogonal" && k == 1;
-    frames.push_back(
-        MakeFrame(width, height, orthogonal ? 0.0 : actual[k], orthogonal, flat, k + 1));
+    frames.push_back(MakeFrame(width, height, actual[k], false, false, k + 1));
   }
+  if (m.extra == PhaseExtraImage::kMeanFlat) {
+    frames.push_back(MakeFrame(width, height, 0.0, false, true, c.frames + 1));
+    shifts.push_back(0.0);
+  } else if (m.extra == PhaseExtraImage::kOrthogonalPartner) {
+    frames.push_back(MakeFrame(width, height, 0.0, true, false, c.frames + 1));
+  }
+  if (!m.uses_shifts) shifts.clear();
   PhaseMethodOptions options;
-  options.method = c.method;
-  if (kind == "equal-nolut") options.ratio_lut_size = 0;
+  options.method = m.method;
+  if (c.no_lut) options.ratio_lut_size = 0;
   PhaseRetrieval out;
   for (auto _ : state) {
     RetrievePhase(frames, shifts, options, &out);
@@ -370,14 +376,14 @@ void BM_PhaseMethod(benchmark::State& state) {
   state.counters["rms_error_rad"] = std::sqrt(sum2 / std::max<long>(n, 1));
   state.counters["width"] = width;
   state.counters["height"] = height;
-  state.SetLabel(std::string(ToString(c.method)) + (kind == "equal-nolut" ? "-nolut" : "") +
-                 " N=" + std::to_string(c.frames));
+  state.SetLabel(std::string(m.name) + (c.no_lut ? "-nolut" : "") +
+                 " N=" + std::to_string(frames.size()));
 }
 
 void MethodArgs(benchmark::internal::Benchmark* b) {
   b->ArgNames({"case", "size"});
   for (int size = 0; size < 2; ++size) {
-    for (int i = 0; i < static_cast<int>(std::size(kMethodCases)); ++i) b->Args({i, size});
+    for (int i = 0; i < static_cast<int>(MethodCases().size()); ++i) b->Args({i, size});
   }
 }
 BENCHMARK(BM_PhaseMethod)

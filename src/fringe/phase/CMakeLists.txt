@@ -1,5 +1,7 @@
 fringe_add_module(NAME phase
   SOURCES phase_shift.cc noise_estimate.cc phase_method.cc unknown_shifts.cc fourier.cc gamma.cc
+          methods/least_squares.cc methods/closed_form.cc methods/carre.cc methods/aia.cc
+          methods/ratio3.cc methods/two_plus_one.cc methods/ftp.cc
           quality_map.cc
   PUBLIC_DEPS fringe::core fringe::geometry opencv_core
   PRIVATE_DEPS Eigen3::Eigen opencv_imgproc)

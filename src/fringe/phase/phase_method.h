@@ -1,6 +1,10 @@
-// Phase retrieval methods behind one dispatch: closed-form N-step algorithms, methods for
+// Phase retrieval methods behind one table: closed-form N-step algorithms, methods for
 // unknown shifts (Carré, the advanced iterative algorithm), the fast intensity-ratio 3-step,
 // the 2+1 method and Fourier-transform profilometry. docs/phase.md says when to use which.
+//
+// Each method is one row of PhaseMethods() (name, frames, shift pattern, extra images,
+// options, entry point), defined in its own file under phase/methods/; the decoder, the CLI
+// help, the benchmarks and the every-method tests iterate the table.
 //
 // Every method returns the wrapped phase Φ of I_k = A + B cos(Φ + s_k) in the convention of
 // DESIGN.md §2 and ComputeWrappedPhase: Φ is the phase of the frame whose shift is s = 0 (for
@@ -33,6 +37,7 @@ enum class PhaseMethod {
   kThreeStep,     ///< "3-step": s0 + {0, 120°, 240°}.
   kFourStep,      ///< "4-step": s0 + {0, 90°, 180°, 270°}.
   kHariharan5,    ///< "hariharan-5": Schwider–Hariharan, s0 + k·90°, k < 5.
+  kSixStep,       ///< "6-step": s0 + k·60°, k < 6 (the equal-step N-step closed form).
   kSevenStep,     ///< "7-step": 7 frames s0 + k·90° (error-compensating window).
   kCarre,         ///< "carre": 4 frames, equal unknown step in (0°, 180°).
   kAia,           ///< "aia": N >= 3 frames, unknown arbitrary shifts (Wang & Han 2004).
@@ -72,6 +77,46 @@ struct PhaseMethodOptions {
   bool IsValid(std::string* why) const;
 };
 
+/// What a method needs besides the fringe frames of its group.
+enum class PhaseExtraImage {
+  kNone,
+  kMeanFlat,           ///< a flat frame at the fringes' mean level, after the fringes (2+1).
+  kOrthogonalPartner,  ///< the frame of the same frequency along the other axis, after the
+                       ///< fringe frame (ftp-orthogonal).
+};
+
+struct PhaseRetrieval;
+
+/// One row of the method table: what the decoder, help texts, benchmarks and tests need to know
+/// of a method.
+struct PhaseMethodInfo {
+  PhaseMethod method = PhaseMethod::kAuto;
+  const char* name = "";     ///< CLI / file name (ToString).
+  const char* summary = "";  ///< one line for help texts: frames and shifts.
+  int min_frames = 1;        ///< fringe frames per group, the extra image not counted.
+  int max_frames = 0;        ///< 0 = no upper bound.
+  /// The fixed shift pattern s0 + k·step_rad it requires (closed forms, ratio-3), rad; 0 = any.
+  double step_rad = 0.0;
+  PhaseExtraImage extra = PhaseExtraImage::kNone;
+  bool estimates_shifts = false;   ///< accepts unknown shifts and estimates them (Carré, AIA).
+  bool uses_shifts = true;         ///< false: the shifts are ignored (FTP).
+  bool auto_candidate = false;     ///< auto picks it when the shifts match step_rad.
+  bool corrects_response = false;  ///< a projector response can be inverted after it.
+  const char* options = "";        ///< the PhaseMethodOptions fields it reads besides `phase`.
+  /// Runs the method (null for auto, which RetrievePhase resolves first): writes out->phase,
+  /// out->shifts (given as the input shifts), iterations and converged, and appends its
+  /// details to out->message (which starts with the name). Throws as RetrievePhase.
+  void (*retrieve)(std::span<const cv::Mat> frames,
+                   std::span<const double> shifts,
+                   const PhaseMethodOptions& options,
+                   PhaseRetrieval* out) = nullptr;
+};
+
+/// The method table, auto first, in PhaseMethod order.
+std::span<const PhaseMethodInfo> PhaseMethods();
+/// The row of `method`.
+const PhaseMethodInfo& GetPhaseMethodInfo(PhaseMethod method);
+
 /// What RetrievePhase did.
 struct PhaseRetrieval {
   WrappedPhase phase;
@@ -86,8 +131,9 @@ struct PhaseRetrieval {
 
 /// The method `auto` picks for these shifts (NaN = unknown): all unknown → AIA (any N >= 3;
 /// Carré only when asked for, as it needs equal steps); all known and matching a closed form
-/// within `tolerance_rad` → that closed form (3-step, 4-step, hariharan-5, 7-step; 4- to
-/// 7-frame closed forms only when `saturation_checked` is false, since least squares
+/// within `tolerance_rad` → that closed form (the rows with auto_candidate: 3-step, 4-step,
+/// hariharan-5, 6-step, 7-step; 4- to 7-frame closed forms only when `saturation_checked` is
+/// false, since least squares
 /// re-solves saturated pixels); else least squares. Throws InvalidArgumentError when only
 /// some shifts are unknown or a known one is not finite.
 PhaseMethod ChoosePhaseMethod(std::span<const double> shifts,
@@ -112,7 +158,7 @@ void RetrievePhase(std::span<const cv::Mat> frames,
 
 /// The closed forms on their own. `shifts` must match the method's pattern (see
 /// PhaseMethod) up to a common offset s0 and `options`' tolerance; 3-step/4-step/hariharan-5/
-/// 7-step only. Same outputs and errors as ComputeWrappedPhase; pixels with a saturated
+/// 6-step/7-step only. Same outputs and errors as ComputeWrappedPhase; pixels with a saturated
 /// sample are invalid.
 void ComputeClosedFormPhase(std::span<const cv::Mat> frames,
                             std::span<const double> shifts,

@@ -48,6 +48,7 @@ TEST(PhaseMethodTest, ClosedFormsAreExactForAnyStartShift) {
   for (const ClosedCase& c : {ClosedCase{PhaseMethod::kThreeStep, 3, 2 * kPi / 3},
                               ClosedCase{PhaseMethod::kFourStep, 4, kPi / 2},
                               ClosedCase{PhaseMethod::kHariharan5, 5, kPi / 2},
+                              ClosedCase{PhaseMethod::kSixStep, 6, kPi / 3},
                               ClosedCase{PhaseMethod::kSevenStep, 7, kPi / 2}}) {
     for (double s0 : {0.0, 0.4, -2.0}) {
       const std::vector<double> shifts = Steps(c.frames, c.step, s0);
@@ -255,6 +256,117 @@ TEST(PhaseMethodTest, BadInputIsNamed) {
   two.method = PhaseMethod::kTwoPlusOne;
   EXPECT_THROW_MSG(
       RetrievePhase(frames, shifts, two), InvalidArgumentError, "2+1: 4 frames, expected 3");
+}
+
+// ---- Every row of the method table ---------------------------------------------------------
+
+// Noise-free frames for one row, as its descriptor says: min_frames fringe frames (4 for the
+// shift estimators) at the row's shift pattern, then its extra image.
+struct RowInput {
+  std::vector<cv::Mat> frames;
+  std::vector<double> shifts;
+};
+
+RowInput MakeRowInput(const PhaseMethodInfo& m, std::mt19937_64* rng) {
+  const int n = m.estimates_shifts ? std::max(m.min_frames, 4) : m.min_frames;
+  RowInput in;
+  std::vector<double> actual;
+  for (int k = 0; k < n; ++k) {
+    actual.push_back(m.step_rad > 0.0                    ? 0.3 + k * m.step_rad
+                     : m.estimates_shifts                ? k * 1.3
+                     : m.extra != PhaseExtraImage::kNone ? k * kPi / 2
+                                                         : 2 * kPi * k / n);
+  }
+  in.frames = MakeFrames(kRows, kCols, actual, 120, 100, 0, rng);
+  in.shifts = m.estimates_shifts ? std::vector<double>(n, kUnknownShift) : actual;
+  if (m.extra == PhaseExtraImage::kMeanFlat) {
+    in.frames.push_back(cv::Mat(kRows, kCols, CV_32FC1, cv::Scalar(120.0)));
+    in.shifts.push_back(0.0);
+  } else if (m.extra == PhaseExtraImage::kOrthogonalPartner) {
+    // The same frequency along the other axis, same A and B.
+    cv::Mat_<float> y_fringes(kRows, kCols);
+    for (int y = 0; y < kRows; ++y) {
+      for (int x = 0; x < kCols; ++x)
+        y_fringes(y, x) = 120 + 100 * std::cos(2 * kPi * 16 * y / kCols);
+    }
+    in.frames.push_back(y_fringes);
+  }
+  if (!m.uses_shifts) in.shifts.clear();
+  return in;
+}
+
+// Every method retrieves the closed-form fringes through RetrievePhase as its row describes
+// them. Tolerances: kExact for the direct methods (float sums, FastAtan2); 1e-3 rad for the
+// shift estimators (their shift estimates converge to ~1e-5 rad on noise-free frames, which
+// the phase inherits); FTP: rms 0.01 rad 16 px from the border (the Tukey taper and the
+// filter's attenuation of the bump's spectrum, as in fourier_test).
+TEST(PhaseMethodTableTest, EveryRowRetrievesAnalyticFringes) {
+  auto rng = testing::TestRng();
+  ASSERT_EQ(PhaseMethods().size(), AllPhaseMethods().size());
+  EXPECT_EQ(PhaseMethods().front().method, PhaseMethod::kAuto);
+  for (const PhaseMethodInfo& m : PhaseMethods()) {
+    SCOPED_TRACE(m.name);
+    EXPECT_EQ(ParsePhaseMethod(m.name), m.method);
+    EXPECT_EQ(&GetPhaseMethodInfo(m.method), &m);
+    EXPECT_GT(std::string(m.summary).size(), 10u);
+    EXPECT_GE(m.min_frames, 1);
+    EXPECT_TRUE(m.max_frames == 0 || m.max_frames >= m.min_frames);
+    if (m.method == PhaseMethod::kAuto) {
+      EXPECT_EQ(m.retrieve, nullptr);
+      continue;
+    }
+    ASSERT_NE(m.retrieve, nullptr);
+    const RowInput in = MakeRowInput(m, &rng);
+    PhaseMethodOptions options;
+    options.method = m.method;
+    const PhaseRetrieval r = RetrievePhase(in.frames, in.shifts, options);
+    EXPECT_EQ(r.method, m.method);
+    EXPECT_EQ(r.message.rfind(m.name, 0), 0u) << r.message;
+    if (!m.uses_shifts) {
+      const PhaseErrorStats e = PhaseError(r.phase, 16);
+      EXPECT_LT(e.rms, 0.01);
+    } else {
+      const PhaseErrorStats e = PhaseError(r.phase);
+      EXPECT_EQ(e.pixels, kRows * kCols);
+      EXPECT_LT(e.max, m.estimates_shifts ? 1e-3 : kExact);
+      EXPECT_NEAR(r.phase.modulation(10, 10), 100.0, m.estimates_shifts ? 0.1 : 1e-3);
+    }
+    // One frame fewer than the row needs is refused, naming the method.
+    const int fringe_frames = m.estimates_shifts ? std::max(m.min_frames, 4) : m.min_frames;
+    const int drop = fringe_frames - m.min_frames + 1;
+    std::vector<cv::Mat> short_frames = in.frames;
+    short_frames.erase(short_frames.begin(), short_frames.begin() + drop);
+    std::vector<double> short_shifts = in.shifts;
+    if (!short_shifts.empty()) {
+      short_shifts.erase(short_shifts.begin(), short_shifts.begin() + drop);
+    }
+    EXPECT_THROW(RetrievePhase(short_frames, short_shifts, options), InvalidArgumentError);
+  }
+}
+
+// The 6-step closed form (s0 + k·60°): exact, the noise law σ = sqrt(2/6)·σ_I/B, and auto picks
+// it for six 60° steps when saturation is not checked (float frames).
+TEST(PhaseMethodTest, SixStepIsExactAndHoldsTheNoiseLaw) {
+  auto rng = testing::TestRng();
+  const std::vector<double> shifts = Steps(6, kPi / 3, -0.7);
+  WrappedPhase out;
+  ComputeClosedFormPhase(
+      MakeFrames(kRows, kCols, shifts, 120, 100, 0, &rng), shifts, PhaseMethod::kSixStep, {}, &out);
+  EXPECT_LT(PhaseError(out).max, kExact);
+  EXPECT_NEAR(out.offset(3, 3), 120.0, 1e-3);
+  EXPECT_EQ(ChoosePhaseMethod(shifts, 1e-6, false), PhaseMethod::kSixStep);
+  EXPECT_EQ(ChoosePhaseMethod(shifts, 1e-6, true), PhaseMethod::kLeastSquares);
+  // Same sample-spread argument as NoiseLawHoldsWithinFivePercent.
+  const double sigma = 1.0, b = 50.0;
+  const auto noisy = MakeFrames(128, 192, shifts, 100, b, sigma, &rng);
+  ComputeClosedFormPhase(noisy, shifts, PhaseMethod::kSixStep, {}, &out);
+  EXPECT_NEAR(PhaseError(out).std / PhaseNoiseSigma(6, sigma, b), 1.0, 0.05);
+  // Second and third harmonics (a gamma-like distortion) cancel, as for least squares at N = 6.
+  const auto distorted = MakeFrames(kRows, kCols, shifts, 120, 100, 0, &rng, [](double c) {
+    return c + 0.1 * c * c + 0.05 * c * c * c;
+  });
+  ComputeClosedFormPhase(distorted, shifts, PhaseMethod::kSixStep, {}, &out);
+  EXPECT_LT(PhaseError(out).max, kExact);
 }
 
 }  // namespace
