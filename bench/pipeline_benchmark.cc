@@ -57,12 +57,12 @@ void Run(benchmark::State& state, const Frame& frame, bool repair) {
   }
   const double pixels = static_cast<double>(r.valid.total());
   state.SetItemsProcessed(static_cast<int64_t>(state.iterations() * pixels));
-  state.counters["points"] = static_cast<double>(r.points);
-  state.counters["valid_fraction"] = r.points / pixels;
-  state.counters["phase_ms"] = r.times.phase_ms;
-  state.counters["unwrap_ms"] = r.times.unwrap_ms;
-  state.counters["repair_ms"] = r.times.repair_ms;
-  state.counters["triangulate_ms"] = r.times.triangulate_ms;
+  state.counters["points"] = static_cast<double>(r.summary.points);
+  state.counters["valid_fraction"] = r.summary.points / pixels;
+  state.counters["phase_ms"] = r.summary.times.phase_ms;
+  state.counters["unwrap_ms"] = r.summary.times.unwrap_ms;
+  state.counters["repair_ms"] = r.summary.times.repair_ms;
+  state.counters["triangulate_ms"] = r.summary.times.triangulate_ms;
 }
 
 void BM_Reconstruct_4step_1_8_64(benchmark::State& state) {

@@ -20,12 +20,10 @@ constexpr std::array<UnwrapMethod, 4> kUnwrapMethods = {UnwrapMethod::kAuto,
                                                         UnwrapMethod::kGrayCode,
                                                         UnwrapMethod::kSpatial};
 
-// The phase retrieval methods of the method table, "auto" first.
+// The phase retrieval methods of the method table ("auto" is its first row).
 std::vector<std::string> PhaseMethodNames() {
-  std::vector<std::string> names = {ToString(PhaseMethod::kAuto)};
-  for (PhaseMethod method : AllPhaseMethods()) {
-    if (method != PhaseMethod::kAuto) names.emplace_back(ToString(method));
-  }
+  std::vector<std::string> names;
+  for (const PhaseMethodInfo& method : PhaseMethods()) names.emplace_back(method.name);
   return names;
 }
 
@@ -97,10 +95,10 @@ class ReconstructCommand : public Command {
                     "erfc(this), from their modulation and the sensor noise (0 = keep all)")
         ->capture_default_str();
     sub->add_option("--max-point-noise",
-                    job_.options.max_point_sigma_mm,
+                    job_.options.filters.max_point_sigma_mm,
                     "drop points whose predicted depth noise exceeds this, mm (0 = keep)");
     sub->add_option("--max-gross-fraction",
-                    job_.options.max_gross_fraction,
+                    job_.options.filters.max_gross_fraction,
                     "drop the noisiest points until the expected fraction of points more than "
                     "1 mm off is at most this (0 = keep)")
         ->capture_default_str();

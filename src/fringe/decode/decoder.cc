@@ -212,30 +212,26 @@ long ApplyUnwrapConfidence(const ScanPlan& plan,
 }  // namespace
 
 bool DecodeOptions::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& message) {
-    if (why) *why = message;
-    return false;
-  };
   if (!(min_modulation_8bit >= 0.0) || !std::isfinite(min_modulation_8bit)) {
-    return fail("min_modulation_8bit must be finite and >= 0");
+    return Fail(why, "min_modulation_8bit must be finite and >= 0");
   }
-  if (!std::isfinite(noise_sigma)) return fail("noise_sigma must be finite");
+  if (!std::isfinite(noise_sigma)) return Fail(why, "noise_sigma must be finite");
   if (!(growth_min_modulation_factor >= 1.0) || !std::isfinite(growth_min_modulation_factor)) {
-    return fail("growth_min_modulation_factor must be finite and >= 1");
+    return Fail(why, "growth_min_modulation_factor must be finite and >= 1");
   }
   if (!(unwrap_confidence >= 0.0) || !std::isfinite(unwrap_confidence)) {
-    return fail("unwrap_confidence must be finite and >= 0");
+    return Fail(why, "unwrap_confidence must be finite and >= 0");
   }
   if (significant_bits != 0 && (significant_bits < 8 || significant_bits > 16)) {
-    return fail("significant_bits must be 0 (the files' depth) or 8..16");
+    return Fail(why, "significant_bits must be 0 (the files' depth) or 8..16");
   }
   std::string inner;
-  if (!phase.IsValid(&inner)) return fail("phase: " + inner);
-  if (!hierarchical.IsValid(&inner)) return fail("hierarchical: " + inner);
-  if (!gray.IsValid(&inner)) return fail("gray: " + inner);
-  if (!consistency.IsValid(&inner)) return fail("consistency: " + inner);
-  if (!outliers.IsValid(&inner)) return fail("outliers: " + inner);
-  if (!growth.IsValid(&inner)) return fail("growth: " + inner);
+  if (!phase.IsValid(&inner)) return Fail(why, "phase: " + inner);
+  if (!hierarchical.IsValid(&inner)) return Fail(why, "hierarchical: " + inner);
+  if (!gray.IsValid(&inner)) return Fail(why, "gray: " + inner);
+  if (!consistency.IsValid(&inner)) return Fail(why, "consistency: " + inner);
+  if (!outliers.IsValid(&inner)) return Fail(why, "outliers: " + inner);
+  if (!growth.IsValid(&inner)) return Fail(why, "growth: " + inner);
   return true;
 }
 
@@ -256,15 +252,14 @@ Decoder::Decoder(std::span<const PatternSpec> patterns,
   FRINGE_CHECK(projector_size_.width >= 0 && projector_size_.height >= 0)
       << "decode: projector size " << projector_size_.width << "x" << projector_size_.height;
   const PhaseMethod method = options_.phase.method;
-  const bool one_image = method == PhaseMethod::kFtp || method == PhaseMethod::kFtpOrthogonal;
-  const int min_group_images = one_image ? 1 : method == PhaseMethod::kTwoPlusOne ? 2 : 3;
-  plan_ = PlanScan(patterns_, options_.unwrap, min_group_images);
+  const PhaseMethodInfo& info = GetPhaseMethodInfo(method);
+  plan_ = PlanScan(patterns_, options_.unwrap, info.min_frames);
   for (const AxisPlan& axis : plan_.axes) {
     FRINGE_CHECK(axis.method != UnwrapMethod::kSpatial || Extent(axis.axis) > 0)
         << "decode: axis " << ToString(axis.axis)
         << ": a marker position needs the projector size the patterns were made for";
   }
-  if (method == PhaseMethod::kFtpOrthogonal) {
+  if (info.extra == PhaseExtraImage::kOrthogonalPartner) {
     // Each one-image group is paired with the other axis's image of the same frequency.
     orthogonal_partner_.assign(plan_.sinusoids.size(), -1);
     for (size_t g = 0; g < plan_.sinusoids.size(); ++g) {
@@ -277,12 +272,12 @@ Decoder::Decoder(std::span<const PatternSpec> patterns,
         }
       }
       FRINGE_CHECK(orthogonal_partner_[g] >= 0)
-          << "phase method ftp-orthogonal: sinusoid " << ToString(plan_.sinusoids[g].axis)
+          << "phase method " << info.name << ": sinusoid " << ToString(plan_.sinusoids[g].axis)
           << " periods=" << plan_.sinusoids[g].periods
           << " needs exactly one image and one image of the same frequency along the other axis";
     }
   }
-  if (method == PhaseMethod::kTwoPlusOne) {
+  if (info.extra == PhaseExtraImage::kMeanFlat) {
     for (size_t i = 0; i < patterns_.size(); ++i) {
       if (patterns_[i].kind == PatternKind::kFlat && std::abs(patterns_[i].level - 0.5) < 1e-9) {
         mean_flat_image_ = static_cast<int>(i);
@@ -290,7 +285,8 @@ Decoder::Decoder(std::span<const PatternSpec> patterns,
       }
     }
     FRINGE_CHECK(mean_flat_image_ >= 0 || (plan_.white_image >= 0 && plan_.black_image >= 0))
-        << "phase method 2+1 needs the fringes' mean level: a flat image at level 0.5, or a "
+        << "phase method " << info.name
+        << " needs the fringes' mean level: a flat image at level 0.5, or a "
            "white and a black flat image";
   }
   // The single pass decodes a hierarchical primary axis when the other axis is not used.
@@ -372,11 +368,13 @@ void Decoder::Decode(std::span<const cv::Mat> images,
     FRINGE_CHECK_EQ(images[i].depth(), images[0].depth())
         << "image " << i << ": bit depth differs from image 0";
   }
-  out->bit_depth = images[0].depth() == CV_16U ? 16 : 8;
-  const PhaseShiftOptions phase_options = PhaseOptionsFor(out->bit_depth);
-  const double full_scale = FullScale(out->bit_depth);
+  out->summary.bit_depth = images[0].depth() == CV_16U ? 16 : 8;
+  const PhaseShiftOptions phase_options = PhaseOptionsFor(out->summary.bit_depth);
+  const double full_scale = FullScale(out->summary.bit_depth);
   const AxisPlan& primary = plan_.PrimaryAxis();
-  const DecodePass* single_pass = out->bit_depth == 16 ? decode_16bit_.get() : decode_8bit_.get();
+  const DecodePass* single_pass =
+      out->summary.bit_depth == 16 ? decode_16bit_.get() : decode_8bit_.get();
+  out->summary.single_pass = single_pass != nullptr;
   FRINGE_CHECK(single_pass != nullptr || (!consumer.rows_done && consumer.revised == nullptr))
       << "decode: a row consumer needs the single pass";
   const int decoded_axes = options_.all_axes ? static_cast<int>(plan_.axes.size()) : 1;
@@ -388,93 +386,22 @@ void Decoder::Decode(std::span<const cv::Mat> images,
   }
   // Shifts per group: as planned, or as the phase method estimated them.
   std::vector<std::vector<double>> shifts(plan_.sinusoids.size());
-  out->phase_messages.assign(plan_.sinusoids.size(), std::string());
+  out->summary.phase_messages.assign(plan_.sinusoids.size(), std::string());
   if (single_pass == nullptr) {
-    // Stage by stage: the phase of every group the decoded axes use.
-    out->groups.resize(plan_.sinusoids.size());
-    PhaseMethodOptions method_options = options_.phase;
-    method_options.phase = phase_options;
-    PhaseRetrieval retrieval;
-    // Unknown shifts are estimated on the finest group of each axis first (the estimators
-    // need several fringes in view) and reused for its coarser groups with as many frames:
-    // one phase shifter moves the same way for every pattern.
-    std::vector<int> order = decoded_groups;
-    std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
-      return plan_.sinusoids[a].periods > plan_.sinusoids[b].periods;
-    });
-    std::vector<std::pair<Axis, std::vector<double>>> estimated;  // per axis, by frame count
-    for (int g : order) {
-      const SinusoidGroup& group = plan_.sinusoids[g];
-      std::vector<double> group_shifts = group.shifts;
-      PhaseMethodOptions group_options = method_options;
-      if (!group.ShiftsKnown()) {
-        for (const auto& [axis, known] : estimated) {
-          if (axis == group.axis && known.size() == group_shifts.size()) {
-            group_shifts = known;
-            group_options.method = PhaseMethod::kLeastSquares;
-            break;
-          }
-        }
-      }
-      retrieval.phase = std::move(out->groups[g]);  // reuse the buffers
-      std::vector<cv::Mat> frames = Gather(images, group.images);
-      if (group_options.method == PhaseMethod::kFtpOrthogonal) {
-        frames.push_back(images[orthogonal_partner_[g]]);  // fringes at a right angle
-      }
-      if (group_options.method == PhaseMethod::kTwoPlusOne) {
-        // The flat frame last, at the fringes' mean level: the 0.5 flat, else (white +
-        // black)/2 in float (the fringes converted with it, so the types match).
-        if (mean_flat_image_ >= 0) {
-          frames.push_back(images[mean_flat_image_]);
-        } else {
-          for (cv::Mat& f : frames) f.convertTo(f, CV_32F);
-          cv::Mat white, black, mean;
-          images[plan_.white_image].convertTo(white, CV_32F);
-          images[plan_.black_image].convertTo(black, CV_32F);
-          cv::addWeighted(white, 0.5, black, 0.5, 0.0, mean);
-          frames.push_back(mean);
-        }
-        group_shifts.push_back(0.0);
-      }
-      RetrievePhase(frames, group_shifts, group_options, &retrieval);
-      if (options_.correct_response && response_ && retrieval.shifts.size() >= 3 &&
-          group_options.method != PhaseMethod::kTwoPlusOne) {
-        // The phase error of the projector's response for these shifts, inverted by table
-        // (phase/gamma.h): the calibration's "projector": {"response": ...}.
-        const PhaseCorrectionLut lut(*response_, retrieval.shifts);
-        CorrectPhase(lut, &retrieval.phase);
-        retrieval.message +=
-            "; response corrected (peak error " + std::to_string(lut.peak_error_rad()) + " rad)";
-      }
-      if (!group.ShiftsKnown() && group_options.method != PhaseMethod::kLeastSquares) {
-        estimated.emplace_back(group.axis, retrieval.shifts);
-      }
-      out->groups[g] = std::move(retrieval.phase);
-      shifts[g] = retrieval.shifts;
-      out->phase_messages[g] = retrieval.message;
-      if (cv::countNonZero(out->groups[g].valid) == 0) {
-        ThrowNoModulation(group, phase_options.min_modulation);
-      }
-    }
+    PhaseStage(images, decoded_groups, phase_options, out, &shifts);
   } else {
     for (int g : decoded_groups) {
       shifts[g] = plan_.sinusoids[g].shifts;
-      out->phase_messages[g] = "least-squares (single pass)";
+      out->summary.phase_messages[g] = "least-squares (single pass)";
     }
   }
   // Sensor noise (and the frame-order check) from a sample of rows.
   const double measured = MeasureNoise(
       images, plan_, decoded_groups, shifts, primary.finest_group, phase_options, full_scale);
-  out->noise_sigma = options_.noise_sigma > 0.0 ? options_.noise_sigma : measured;
-  const float limit = ConfidenceLimit(out->noise_sigma, options_.unwrap_confidence);
-  // Growth candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
-  // s = sqrt(2/N)·σ_I and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; and at least
-  // MinModulationFactor() × the validity threshold (grown pixels keep the noise of their own
-  // B, unless the caller drops those that would be gross outliers).
+  out->summary.noise_sigma = options_.noise_sigma > 0.0 ? options_.noise_sigma : measured;
+  const float limit = ConfidenceLimit(out->summary.noise_sigma, options_.unwrap_confidence);
   auto candidate_min_b = [&](const AxisPlan& axis) {
-    const double steps = static_cast<double>(plan_.sinusoids[axis.finest_group].images.size());
-    return static_cast<float>(std::max(5.0 * std::sqrt(2.0 / steps) * out->noise_sigma,
-                                       MinModulationFactor() * phase_options.min_modulation));
+    return CandidateMinModulation(axis, out->summary.noise_sigma, phase_options.min_modulation);
   };
 
   std::vector<int> candidates;
@@ -501,11 +428,11 @@ void Decoder::Decode(std::span<const cv::Mat> images,
     out->absolute.periods = plan_.sinusoids[primary.finest_group].periods;
     out->absolute.order_margin.release();
     out->groups.clear();
-    out->low_confidence_pixels = pass.low_confidence_pixels;
+    out->summary.low_confidence_pixels = pass.low_confidence_pixels;
     candidates = std::move(pass.candidates);
     temporal = std::move(pass.temporal);
   }
-  out->decode_times.phase_ms = MsSince(t);
+  out->summary.times.phase_ms = MsSince(t);
   if (progress) progress->Advance();
 
   // Temporal unwrapping per axis (stage by stage), then the spatial consistency pass.
@@ -515,42 +442,15 @@ void Decoder::Decode(std::span<const cv::Mat> images,
     UnwrappedPhase* result = a == 0 ? &out->absolute : &out->absolute_secondary;
     if (single_pass == nullptr) {
       const auto u = Clock::now();
-      if (axis.method == UnwrapMethod::kHierarchical) {
-        std::vector<WrappedLevel> levels;
-        for (int g : axis.sinusoid_groups) {
-          levels.push_back(
-              {out->groups[g].phase, out->groups[g].valid, plan_.sinusoids[g].periods});
-        }
-        UnwrapHierarchical(levels, options_.hierarchical, result);
-      } else if (axis.method == UnwrapMethod::kSpatial) {
-        UnwrapWithMarker(images, axis, out, result);
-      } else {
-        const GrayGroup& gray = plan_.grays[axis.gray_group];
-        const WrappedPhase& finest = out->groups[axis.finest_group];
-        cv::Mat_<float> threshold;
-        if (gray.inverted_images.empty()) GrayThreshold(images, plan_, finest, &threshold);
-        const std::vector<cv::Mat> bits = Gather(images, gray.images);
-        const std::vector<cv::Mat> inverted = Gather(images, gray.inverted_images);
-        // Bit decisions within 2.5 σ_I of the threshold are ambiguous (one per pixel is
-        // tolerated, see GrayCodeOptions); the option is the floor in 8-bit grey levels.
-        GrayCodeOptions gray_options = options_.gray;
-        gray_options.min_contrast = static_cast<float>(
-            std::max(GrayContrastFloor() * full_scale / 255.0, 2.5 * out->noise_sigma));
-        out->gray = DecodeGrayCode(bits, inverted, threshold, gray_options);
-        const WrappedLevel level{
-            finest.phase, finest.valid, plan_.sinusoids[axis.finest_group].periods};
-        const int extent = Extent(axis.axis) > 0 ? Extent(axis.axis) : kUnknownProjectorExtent;
-        *result = UnwrapWithGrayCode(level, out->gray, gray.bits, extent, gray_options);
-      }
-      // Spatial unwrapping decides no per-pixel order from noisy phases: no confidence test.
-      if (axis.method != UnwrapMethod::kSpatial) {
-        out->low_confidence_pixels = ApplyUnwrapConfidence(
-            plan_, axis, out->groups, limit, candidate_min_b(axis), result, &candidates, &temporal);
-      } else {
-        out->low_confidence_pixels = 0;
-        candidates.clear();
-        temporal.clear();
-      }
+      UnwrapStage(images,
+                  axis,
+                  limit,
+                  candidate_min_b(axis),
+                  full_scale,
+                  result,
+                  &candidates,
+                  &temporal,
+                  out);
       unwrap_ms += MsSince(u);
       NanWhereInvalid(result);  // the single pass guarantees it
     }
@@ -566,8 +466,8 @@ void Decoder::Decode(std::span<const cv::Mat> images,
     }
     repair_ms += MsSince(r);
   }
-  out->decode_times.repair_ms = repair_ms;
-  out->decode_times.unwrap_ms = unwrap_ms;
+  out->summary.times.repair_ms = repair_ms;
+  out->summary.times.unwrap_ms = unwrap_ms;
   if (single_pass == nullptr) {
     const WrappedPhase& finest = out->groups[primary.finest_group];
     out->wrapped = finest.phase;
@@ -576,6 +476,146 @@ void Decoder::Decode(std::span<const cv::Mat> images,
   }
   out->unwrapped = out->absolute.phase;
   if (progress) progress->Advance();
+}
+
+// Stage phase, stage by stage: the wrapped phase of every group the decoded axes use, by the
+// method table's row for options.phase.method (with its extra images); `shifts` gets each
+// group's shifts as used or estimated.
+void Decoder::PhaseStage(std::span<const cv::Mat> images,
+                         const std::vector<int>& decoded_groups,
+                         const PhaseShiftOptions& phase_options,
+                         DecodedScan* out,
+                         std::vector<std::vector<double>>* shifts_out) const {
+  std::vector<std::vector<double>>& shifts = *shifts_out;
+  out->groups.resize(plan_.sinusoids.size());
+  PhaseMethodOptions method_options = options_.phase;
+  method_options.phase = phase_options;
+  PhaseRetrieval retrieval;
+  // Unknown shifts are estimated on the finest group of each axis first (the estimators
+  // need several fringes in view) and reused for its coarser groups with as many frames:
+  // one phase shifter moves the same way for every pattern.
+  std::vector<int> order = decoded_groups;
+  std::stable_sort(order.begin(), order.end(), [&](int a, int b) {
+    return plan_.sinusoids[a].periods > plan_.sinusoids[b].periods;
+  });
+  std::vector<std::pair<Axis, std::vector<double>>> estimated;  // per axis, by frame count
+  for (int g : order) {
+    const SinusoidGroup& group = plan_.sinusoids[g];
+    std::vector<double> group_shifts = group.shifts;
+    PhaseMethodOptions group_options = method_options;
+    if (!group.ShiftsKnown()) {
+      for (const auto& [axis, known] : estimated) {
+        if (axis == group.axis && known.size() == group_shifts.size()) {
+          group_shifts = known;
+          group_options.method = PhaseMethod::kLeastSquares;
+          break;
+        }
+      }
+    }
+    retrieval.phase = std::move(out->groups[g]);  // reuse the buffers
+    const PhaseMethodInfo& group_method = GetPhaseMethodInfo(group_options.method);
+    std::vector<cv::Mat> frames = Gather(images, group.images);
+    if (group_method.extra == PhaseExtraImage::kOrthogonalPartner) {
+      frames.push_back(images[orthogonal_partner_[g]]);  // fringes at a right angle
+    }
+    if (group_method.extra == PhaseExtraImage::kMeanFlat) {
+      // The flat frame last, at the fringes' mean level: the 0.5 flat, else (white +
+      // black)/2 in float (the fringes converted with it, so the types match).
+      if (mean_flat_image_ >= 0) {
+        frames.push_back(images[mean_flat_image_]);
+      } else {
+        for (cv::Mat& f : frames) f.convertTo(f, CV_32F);
+        cv::Mat white, black, mean;
+        images[plan_.white_image].convertTo(white, CV_32F);
+        images[plan_.black_image].convertTo(black, CV_32F);
+        cv::addWeighted(white, 0.5, black, 0.5, 0.0, mean);
+        frames.push_back(mean);
+      }
+      group_shifts.push_back(0.0);
+    }
+    RetrievePhase(frames, group_shifts, group_options, &retrieval);
+    if (options_.correct_response && response_ && retrieval.shifts.size() >= 3 &&
+        group_method.corrects_response) {
+      // The phase error of the projector's response for these shifts, inverted by table
+      // (phase/gamma.h): the calibration's "projector": {"response": ...}.
+      const PhaseCorrectionLut lut(*response_, retrieval.shifts);
+      CorrectPhase(lut, &retrieval.phase);
+      retrieval.message +=
+          "; response corrected (peak error " + std::to_string(lut.peak_error_rad()) + " rad)";
+    }
+    if (!group.ShiftsKnown() && group_options.method != PhaseMethod::kLeastSquares) {
+      estimated.emplace_back(group.axis, retrieval.shifts);
+    }
+    out->groups[g] = std::move(retrieval.phase);
+    shifts[g] = retrieval.shifts;
+    out->summary.phase_messages[g] = retrieval.message;
+    if (cv::countNonZero(out->groups[g].valid) == 0) {
+      ThrowNoModulation(group, phase_options.min_modulation);
+    }
+  }
+}
+
+// Growth candidates need a fringe well above noise: for pure noise B is Rayleigh with scale
+// s = sqrt(2/N)·σ_I and P(B > 5 s) = exp(-12.5) = 4e-6, so shadows stay out; and at least
+// MinModulationFactor() × the validity threshold (grown pixels keep the noise of their own
+// B, unless the caller drops those that would be gross outliers).
+float Decoder::CandidateMinModulation(const AxisPlan& axis,
+                                      double noise_sigma,
+                                      float min_modulation) const {
+  const double steps = static_cast<double>(plan_.sinusoids[axis.finest_group].images.size());
+  return static_cast<float>(
+      std::max(5.0 * std::sqrt(2.0 / steps) * noise_sigma, MinModulationFactor() * min_modulation));
+}
+
+// Stage unwrap, stage by stage, of one axis: hierarchical, spatial + marker or Gray code by
+// the plan, then the unwrapping-confidence test (its dropped pixels become the growth
+// candidates, with their temporal estimates).
+void Decoder::UnwrapStage(std::span<const cv::Mat> images,
+                          const AxisPlan& axis,
+                          float limit,
+                          float candidate_min_modulation,
+                          double full_scale,
+                          UnwrappedPhase* result,
+                          std::vector<int>* candidates_out,
+                          std::vector<float>* temporal_out,
+                          DecodedScan* out) const {
+  std::vector<int>& candidates = *candidates_out;
+  std::vector<float>& temporal = *temporal_out;
+  if (axis.method == UnwrapMethod::kHierarchical) {
+    std::vector<WrappedLevel> levels;
+    for (int g : axis.sinusoid_groups) {
+      levels.push_back({out->groups[g].phase, out->groups[g].valid, plan_.sinusoids[g].periods});
+    }
+    UnwrapHierarchical(levels, options_.hierarchical, result);
+  } else if (axis.method == UnwrapMethod::kSpatial) {
+    UnwrapWithMarker(images, axis, out, result);
+  } else {
+    const GrayGroup& gray = plan_.grays[axis.gray_group];
+    const WrappedPhase& finest = out->groups[axis.finest_group];
+    cv::Mat_<float> threshold;
+    if (gray.inverted_images.empty()) GrayThreshold(images, plan_, finest, &threshold);
+    const std::vector<cv::Mat> bits = Gather(images, gray.images);
+    const std::vector<cv::Mat> inverted = Gather(images, gray.inverted_images);
+    // Bit decisions within 2.5 σ_I of the threshold are ambiguous (one per pixel is
+    // tolerated, see GrayCodeOptions); the option is the floor in 8-bit grey levels.
+    GrayCodeOptions gray_options = options_.gray;
+    gray_options.min_contrast = static_cast<float>(
+        std::max(GrayContrastFloor() * full_scale / 255.0, 2.5 * out->summary.noise_sigma));
+    out->gray = DecodeGrayCode(bits, inverted, threshold, gray_options);
+    const WrappedLevel level{
+        finest.phase, finest.valid, plan_.sinusoids[axis.finest_group].periods};
+    const int extent = Extent(axis.axis) > 0 ? Extent(axis.axis) : kUnknownProjectorExtent;
+    *result = UnwrapWithGrayCode(level, out->gray, gray.bits, extent, gray_options);
+  }
+  // Spatial unwrapping decides no per-pixel order from noisy phases: no confidence test.
+  if (axis.method != UnwrapMethod::kSpatial) {
+    out->summary.low_confidence_pixels = ApplyUnwrapConfidence(
+        plan_, axis, out->groups, limit, candidate_min_modulation, result, &candidates, &temporal);
+  } else {
+    out->summary.low_confidence_pixels = 0;
+    candidates.clear();
+    temporal.clear();
+  }
 }
 
 // One frequency unwrapped spatially, each connected region made absolute by the marker line
@@ -600,9 +640,9 @@ void Decoder::UnwrapWithMarker(std::span<const cv::Mat> images,
       2.0 * std::numbers::pi * periods * marker.position / Extent(axis.axis);
   AbsolutePhaseResult absolute =
       AbsoluteFromMarker(out->spatial, sightings, search, marker_phase, options_.marker);
-  out->marker_sightings = static_cast<long>(sightings.size());
-  out->spatial_regions = out->spatial.regions;
-  out->decided_regions = absolute.decided_regions;
+  out->summary.marker_sightings = static_cast<long>(sightings.size());
+  out->summary.spatial_regions = out->spatial.regions;
+  out->summary.decided_regions = absolute.decided_regions;
   result->phase = absolute.phase;
   result->valid = absolute.valid;
   result->periods = periods;
@@ -621,24 +661,24 @@ void Decoder::CheckFringeOrders(const cv::Mat_<float>& wrapped,
   long contradicted = 0;
   const long unconfirmed = ListOrderOutliers(
       result->phase, result->valid, &out->unconfirmed, options_.outliers, &contradicted);
-  out->repair = {};
+  out->summary.repair = {};
   if (options_.repair_fringe_orders && contradicted > 0) {
-    out->repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
-    out->order_outliers =
+    out->summary.repair = RepairFringeOrders(&result->phase, &result->valid, options_.consistency);
+    out->summary.order_outliers =
         ListOrderOutliers(result->phase, result->valid, &out->unconfirmed, options_.outliers);
   } else {
-    out->order_outliers = unconfirmed;
+    out->summary.order_outliers = unconfirmed;
   }
-  if (options_.remove_order_outliers && out->order_outliers > 0) {
+  if (options_.remove_order_outliers && out->summary.order_outliers > 0) {
     InvalidatePixels(out->unconfirmed, &result->phase, &result->valid);
   } else {
-    out->order_outliers = 0;
+    out->summary.order_outliers = 0;
   }
-  out->grown_pixels = 0;
+  out->summary.grown_pixels = 0;
   if (options_.growth.max_layers > 0 && !candidates->empty()) {
     // Only the pixels dropped by the confidence test, each checked against its own temporal
     // estimate (see GrowFringeOrders): contradicted pixels stay dropped.
-    out->grown_pixels = GrowFringeOrders(
+    out->summary.grown_pixels = GrowFringeOrders(
         wrapped, candidates, temporal, &result->phase, &result->valid, options_.growth);
   }
 }

@@ -107,15 +107,34 @@ struct DecodeTimes {
   double phase_ms = 0, unwrap_ms = 0, repair_ms = 0;
 };
 
-/// What the decoder produced; buffers are reused when the same object decodes the next frame.
+/// What the decoding stages of one frame report (the maps are in DecodedScan).
+struct DecodeSummary {
+  // Stage phase.
+  /// Per sinusoid group of the plan: the phase method that ran and its (estimated) shifts,
+  /// e.g. "aia 7 iterations; shifts [0, 89.6, 180.3, 270.1]°"; empty for groups not decoded.
+  std::vector<std::string> phase_messages;
+  double noise_sigma = 0.0;  ///< σ_I used for validity (measured or given), input units.
+  int bit_depth = 8;         ///< of the images: 8 or 16.
+  bool single_pass = false;  ///< decoded by the single pass (decode_pass.h).
+  // Stage unwrap.
+  long low_confidence_pixels = 0;  ///< invalidated by the unwrapping-confidence test.
+  long marker_sightings = 0;       ///< marker line points found (spatial).
+  int spatial_regions = 0;         ///< connected regions unwrapped (spatial).
+  int decided_regions = 0;         ///< of them, made absolute by the marker.
+  // Stage order checks.
+  OrderConsistencySummary repair;  ///< the optional majority-vote repair.
+  long order_outliers = 0;         ///< invalidated as unconfirmed fringe orders.
+  long grown_pixels = 0;           ///< fringe orders taken from neighbours.
+  DecodeTimes times;
+};
+
+/// What the decoder produced: the maps, and the stages' summary. Buffers are reused when the
+/// same object decodes the next frame.
 struct DecodedScan {
   cv::Mat_<float> wrapped;     ///< H×W, wrapped phase of the primary axis' finest group, rad.
   cv::Mat_<float> unwrapped;   ///< H×W, = absolute.phase (Φ of the primary axis), rad.
   cv::Mat_<float> modulation;  ///< H×W, B of the primary axis' finest group, input units.
   cv::Mat_<float> texture;     ///< H×W, A + B of that group (white-lit brightness).
-  /// Per sinusoid group of the plan: the phase method that ran and its (estimated) shifts,
-  /// e.g. "aia: shifts 0, 89.6, 180.3, 270.1 deg, 7 iterations"; empty for groups not decoded.
-  std::vector<std::string> phase_messages;
   /// Per sinusoid group of the plan, as full maps, when decoded stage by stage (Gray code,
   /// both axes, ...); empty when the single pass decoded a hierarchical scan.
   std::vector<WrappedPhase> groups;
@@ -123,19 +142,10 @@ struct DecodedScan {
   UnwrappedPhase absolute_secondary;  ///< of the second axis when decoded (all_axes).
   GrayCodeDecode gray;                ///< when the Gray-code method ran.
   SpatialUnwrapResult spatial;        ///< when spatial unwrapping ran (relative phase).
-  long marker_sightings = 0;          ///< marker line points found (spatial).
-  int spatial_regions = 0;            ///< connected regions unwrapped (spatial).
-  int decided_regions = 0;            ///< of them, made absolute by the marker.
   /// Flat indices y·W + x of the fringe orders no neighbour confirmed (after the optional
   /// repair), ascending; of the last decoded axis.
   std::vector<int> unconfirmed;
-  OrderConsistencySummary repair;
-  double noise_sigma = 0.0;        ///< σ_I used for validity (measured or given), input units.
-  long low_confidence_pixels = 0;  ///< invalidated by the unwrapping-confidence test.
-  long order_outliers = 0;         ///< invalidated as unconfirmed fringe orders.
-  long grown_pixels = 0;           ///< fringe orders taken from neighbours.
-  DecodeTimes decode_times;
-  int bit_depth = 8;  ///< of the images: 8 or 16.
+  DecodeSummary summary;
 };
 
 /// A decoder for one pattern sequence: plans the decoding once, then decodes frame after
@@ -192,6 +202,25 @@ class Decoder {
   int Extent(Axis axis) const;
 
  private:
+  // The stages of Decode (decoder.cc): phase (stage by stage; the single pass fuses phase and
+  // hierarchical unwrapping), unwrap, order checks.
+  void PhaseStage(std::span<const cv::Mat> images,
+                  const std::vector<int>& decoded_groups,
+                  const PhaseShiftOptions& phase_options,
+                  DecodedScan* out,
+                  std::vector<std::vector<double>>* shifts) const;
+  void UnwrapStage(std::span<const cv::Mat> images,
+                   const AxisPlan& axis,
+                   float limit,
+                   float candidate_min_modulation,
+                   double full_scale,
+                   UnwrappedPhase* result,
+                   std::vector<int>* candidates,
+                   std::vector<float>* temporal,
+                   DecodedScan* out) const;
+  float CandidateMinModulation(const AxisPlan& axis,
+                               double noise_sigma,
+                               float min_modulation) const;
   void UnwrapWithMarker(std::span<const cv::Mat> images,
                         const AxisPlan& axis,
                         DecodedScan* out,

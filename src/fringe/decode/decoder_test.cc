@@ -87,7 +87,7 @@ TEST_P(DecoderFamilyTest, DecodesTheTrueProjectorColumnWithoutOrderErrors) {
   EXPECT_EQ(nan_valid, 0);
   EXPECT_EQ(wrong, 0);
   EXPECT_GE(static_cast<double>(decoded) / lit, 0.97);
-  EXPECT_GT(d.noise_sigma, 0.0);
+  EXPECT_GT(d.summary.noise_sigma, 0.0);
 }
 
 INSTANTIATE_TEST_SUITE_P(
@@ -132,7 +132,7 @@ TEST(DecoderTest, ReconstructionPhaseIsTheDecodersPhase) {
     cv::Mat diff = a.absolute.phase != b.absolute.phase;
     diff.setTo(0, a.absolute.valid == 0);  // NaN != NaN
     EXPECT_EQ(cv::countNonZero(diff), 0);
-    EXPECT_GT(a.grown_pixels + a.low_confidence_pixels, 0);
+    EXPECT_GT(a.summary.grown_pixels + a.summary.low_confidence_pixels, 0);
   }
 }
 

@@ -6,7 +6,9 @@
 #include "fringe/eval/evaluate.h"
 #include "fringe/geometry/triangulation.h"
 #include "fringe/io/calibration_io.h"
+#include "fringe/io/file_util.h"
 #include "fringe/io/ground_truth.h"
+#include "fringe/io/json_util.h"
 #include "fringe/io/pattern_json.h"
 #include "fringe/io/preview.h"
 #include "fringe/io/scan.h"
@@ -26,21 +28,6 @@
 namespace fringe {
 namespace fs = std::filesystem;
 namespace {
-
-void CreateFolder(const fs::path& folder) {
-  std::error_code error;
-  fs::create_directories(folder, error);
-  FRINGE_CHECK_AS(IoError, !error && fs::is_directory(folder))
-      << folder.string() << ": cannot create folder (" << error.message() << ")";
-}
-
-void WriteJsonFile(const nlohmann::json& json, const fs::path& path) {
-  if (path.has_parent_path()) CreateFolder(path.parent_path());
-  std::ofstream file(path);
-  FRINGE_CHECK_AS(IoError, file.good()) << path.string() << ": cannot write";
-  file << json.dump(2) << "\n";
-  FRINGE_CHECK_AS(IoError, file.good()) << path.string() << ": write failed";
-}
 
 void CheckAxisAndOutput(const fs::path& output, const char* job) {
   FRINGE_CHECK(!output.empty()) << job << ": an output folder is needed";
@@ -62,6 +49,7 @@ nlohmann::json TimesJson(const StageTimes& t) {
           {"unwrap_ms", t.unwrap_ms},
           {"repair_ms", t.repair_ms},
           {"triangulate_ms", t.triangulate_ms},
+          {"filter_ms", t.filter_ms},
           {"total_ms", t.total_ms}};
 }
 
@@ -81,10 +69,10 @@ nlohmann::json DepthJson(const Reconstruction& r) {
 }
 
 void WritePreviews(const Reconstruction& r, const fs::path& folder) {
-  CreateFolder(folder);
-  WriteMapPng(folder / "wrapped_phase.png", r.wrapped, {}, -M_PI, M_PI);
-  WriteMapPng(folder / "unwrapped_phase.png", r.unwrapped, r.absolute.valid);
-  WriteMapPng(folder / "modulation.png", r.modulation);
+  io_internal::CreateFolder(folder);
+  WriteMapPng(folder / "wrapped_phase.png", r.decoded.wrapped, {}, -M_PI, M_PI);
+  WriteMapPng(folder / "unwrapped_phase.png", r.decoded.unwrapped, r.decoded.absolute.valid);
+  WriteMapPng(folder / "modulation.png", r.decoded.modulation);
   std::vector<cv::Mat> channels;
   cv::split(r.xyz, channels);
   WriteMapPng(folder / "depth.png", channels[2], r.valid);
@@ -97,7 +85,7 @@ nlohmann::json RunPatternsJob(const PatternsJob& job) {
   FRINGE_CHECK(job.width > 0 && job.height > 0) << "patterns: projector size must be positive";
   FRINGE_CHECK(job.gamma > 0.0 && std::isfinite(job.gamma)) << "patterns: gamma must be > 0";
   const std::vector<PatternSpec> patterns = MakePatternSet(job.set);
-  CreateFolder(job.output);
+  io_internal::CreateFolder(job.output);
   ScanManifest manifest;
   manifest.calibration = "calibration.json";
   for (size_t i = 0; i < patterns.size(); ++i) {
@@ -204,10 +192,11 @@ nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& pr
 nlohmann::json PhaseJson(const ScanPlan& plan, const Reconstruction& r) {
   nlohmann::json groups = nlohmann::json::array();
   for (size_t g = 0; g < plan.sinusoids.size(); ++g) {
-    if (g >= r.phase_messages.size() || r.phase_messages[g].empty()) continue;
+    if (g >= r.decoded.summary.phase_messages.size() || r.decoded.summary.phase_messages[g].empty())
+      continue;
     groups.push_back({{"axis", ToString(plan.sinusoids[g].axis)},
                       {"periods", plan.sinusoids[g].periods},
-                      {"method", r.phase_messages[g]}});
+                      {"method", r.decoded.summary.phase_messages[g]}});
   }
   return groups;
 }
@@ -244,15 +233,16 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
   cv::Mat_<cv::Vec3f> normals;
   if (!job.cloud.empty()) {
     if (job.normals) normals = ComputeMapNormals(r.xyz);
-    const double full_scale = r.bit_depth == 16 ? 65535.0 : 255.0;
+    const double full_scale = r.decoded.summary.bit_depth == 16 ? 65535.0 : 255.0;
     cv::Mat texture8;
-    r.texture.convertTo(texture8, CV_8U, 255.0 / full_scale);
-    const PointCloud cloud = PointCloudFromMap(r.xyz, r.valid, texture8, normals, r.modulation);
-    if (job.cloud.has_parent_path()) CreateFolder(job.cloud.parent_path());
+    r.decoded.texture.convertTo(texture8, CV_8U, 255.0 / full_scale);
+    const PointCloud cloud =
+        PointCloudFromMap(r.xyz, r.valid, texture8, normals, r.decoded.modulation);
+    io_internal::CreateParentFolder(job.cloud);
     WritePly(cloud, job.cloud, job.ply_format);
   }
   if (!job.xyz_map.empty()) {
-    if (job.xyz_map.has_parent_path()) CreateFolder(job.xyz_map.parent_path());
+    io_internal::CreateParentFolder(job.xyz_map);
     WriteXyzMap(r.xyz, job.xyz_map);
   }
   if (!job.previews.empty()) WritePreviews(r, job.previews);
@@ -264,34 +254,37 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
       {"images", scan.images.size()},
       {"camera",
        {{"width", scan.calibration.camera.width}, {"height", scan.calibration.camera.height}}},
-      {"bit_depth", r.bit_depth},
+      {"bit_depth", r.decoded.summary.bit_depth},
       {"decoding", reconstructor.plan().Describe()},
-      {"points", r.points},
-      {"valid_fraction", pixels ? static_cast<double>(r.points) / pixels : 0.0},
+      {"points", r.summary.points},
+      {"valid_fraction", pixels ? static_cast<double>(r.summary.points) / pixels : 0.0},
       {"fringe_order_repair",
-       {{"pixels_changed", r.repair.pixels_changed},
-        {"pixels_invalidated", r.repair.pixels_invalidated},
-        {"iterations", r.repair.iterations}}},
-      {"noise_sigma", r.noise_sigma},
+       {{"pixels_changed", r.decoded.summary.repair.pixels_changed},
+        {"pixels_invalidated", r.decoded.summary.repair.pixels_invalidated},
+        {"iterations", r.decoded.summary.repair.iterations}}},
+      {"noise_sigma", r.decoded.summary.noise_sigma},
       {"phase", PhaseJson(reconstructor.plan(), r)},
-      {"low_confidence_pixels", r.low_confidence_pixels},
+      {"low_confidence_pixels", r.decoded.summary.low_confidence_pixels},
       {"spatial",
-       {{"regions", r.spatial_regions},
-        {"decided_regions", r.decided_regions},
-        {"marker_sightings", r.marker_sightings}}},
-      {"order_outliers", r.order_outliers},
-      {"grown_pixels", r.grown_pixels},
-      {"noisy_points", r.noisy_points},
-      {"budget_points", r.budget_points},
-      {"expected_gross", r.expected_gross},
+       {{"regions", r.decoded.summary.spatial_regions},
+        {"decided_regions", r.decoded.summary.decided_regions},
+        {"marker_sightings", r.decoded.summary.marker_sightings}}},
+      {"order_outliers", r.decoded.summary.order_outliers},
+      {"grown_pixels", r.decoded.summary.grown_pixels},
+      {"triangulation",
+       {{"path", r.summary.triangulation.path},
+        {"revised_pixels", r.summary.triangulation.revised_pixels}}},
+      {"noisy_points", r.summary.filters.noisy_points},
+      {"budget_points", r.summary.filters.budget_points},
+      {"expected_gross", r.summary.filters.expected_gross},
       {"depth", DepthJson(r)},
-      {"times", TimesJson(r.times)},
+      {"times", TimesJson(r.summary.times)},
       {"wall_ms",
        std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count()},
   };
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
-  if (!job.report.empty()) WriteJsonFile(report, job.report);
+  if (!job.report.empty()) io_internal::WriteJsonFile(report, job.report, 2);
   return report;
 }
 
@@ -336,7 +329,7 @@ nlohmann::json RunEvaluateJob(const EvaluateJob& job, const ProgressCallback& pr
                              : 4.0 * evaluation.rms_mm;
     WriteMapPng(job.error_png, error, {}, -limit, limit);
   }
-  if (!job.report.empty()) WriteJsonFile(report, job.report);
+  if (!job.report.empty()) io_internal::WriteJsonFile(report, job.report, 2);
   return report;
 }
 
@@ -367,7 +360,7 @@ nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress) 
                            {"simulation", simulated},
                            {"reconstruction", reconstructed},
                            {"evaluation", evaluated}};
-  WriteJsonFile(report, job.output / "report.json");
+  io_internal::WriteJsonFile(report, job.output / "report.json", 2);
   return report;
 }
 

@@ -1,9 +1,12 @@
 #include "fringe/jobs/reference_plane_job.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 #include "fringe/core/parallel.h"
 #include "fringe/decode/decoder.h"
 #include "fringe/geometry/triangulation.h"
+#include "fringe/io/file_util.h"
+#include "fringe/io/json_util.h"
 #include "fringe/io/ply.h"
 #include "fringe/io/scan.h"
 
@@ -24,22 +27,6 @@ constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 
 fs::path Resolve(const fs::path& file, const fs::path& manifest) {
   return file.is_absolute() ? file : manifest.parent_path() / file;
-}
-
-void CreateParent(const fs::path& path) {
-  if (!path.has_parent_path()) return;
-  std::error_code error;
-  fs::create_directories(path.parent_path(), error);
-  FRINGE_CHECK_AS(IoError, !error && fs::is_directory(path.parent_path()))
-      << path.parent_path().string() << ": cannot create folder (" << error.message() << ")";
-}
-
-void WriteJson(const nlohmann::json& json, const fs::path& path) {
-  CreateParent(path);
-  std::ofstream file(path);
-  FRINGE_CHECK_AS(IoError, file.good()) << path.string() << ": cannot write";
-  file << json.dump(2) << "\n";
-  FRINGE_CHECK_AS(IoError, file.good()) << path.string() << ": write failed";
 }
 
 // RMS and max |a - b| over the pixels where both are finite.
@@ -272,33 +259,21 @@ AxisPhase DecodeScanPhase(const fs::path& manifest_path,
   return out;
 }
 
-const char* ToString(PhaseHeightFit fit) {
-  switch (fit) {
-    case PhaseHeightFit::kLinear:
-      return "linear";
-    case PhaseHeightFit::kQuadratic:
-      return "quadratic";
-    case PhaseHeightFit::kInclined:
-      return "inclined";
-    case PhaseHeightFit::kInclinedQuadratic:
-      return "inclined-quadratic";
-    case PhaseHeightFit::kGeometry:
-      return "geometry";
-  }
-  return "?";
-}
+namespace {
+
+constexpr NamedValue<PhaseHeightFit> kPhaseHeightFitNames[] = {
+    {PhaseHeightFit::kLinear, "linear"},
+    {PhaseHeightFit::kQuadratic, "quadratic"},
+    {PhaseHeightFit::kInclined, "inclined"},
+    {PhaseHeightFit::kInclinedQuadratic, "inclined-quadratic"},
+    {PhaseHeightFit::kGeometry, "geometry"}};
+
+}  // namespace
+
+const char* ToString(PhaseHeightFit fit) { return NameOf(kPhaseHeightFitNames, fit); }
 
 PhaseHeightFit ParsePhaseHeightFit(const std::string& name) {
-  for (PhaseHeightFit f : {PhaseHeightFit::kLinear,
-                           PhaseHeightFit::kQuadratic,
-                           PhaseHeightFit::kInclined,
-                           PhaseHeightFit::kInclinedQuadratic,
-                           PhaseHeightFit::kGeometry}) {
-    if (name == ToString(f)) return f;
-  }
-  FRINGE_THROW(InvalidArgumentError)
-      << "--method \"" << name
-      << "\": expected linear, quadratic, inclined, inclined-quadratic or geometry";
+  return ParseName(kPhaseHeightFitNames, name, "phase-height fit (--method)");
 }
 
 void PointsFromReferencePlane(const ReferencePlaneSystem& sys,
@@ -574,11 +549,11 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
     cv::Mat_<cv::Vec3f> normals;
     if (job.normals) normals = ComputeMapNormals(xyz);
     const PointCloud cloud = PointCloudFromMap(xyz, valid, texture8, normals, cv::Mat());
-    CreateParent(job.cloud);
+    io_internal::CreateParentFolder(job.cloud);
     WritePly(cloud, job.cloud, job.ply_format);
   }
   if (!job.xyz_map.empty()) {
-    CreateParent(job.xyz_map);
+    io_internal::CreateParentFolder(job.xyz_map);
     WriteXyzMap(xyz, job.xyz_map);
   }
   double hmin = 1e300, hmax = -1e300, hsum = 0;
@@ -616,7 +591,7 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   if (!reference_source.empty()) report["reference"] = reference_source;
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
-  if (!job.report.empty()) WriteJson(report, job.report);
+  if (!job.report.empty()) io_internal::WriteJsonFile(report, job.report, 2);
   return report;
 }
 

@@ -28,20 +28,8 @@ namespace fringe {
 
 struct Scan;
 
-/// Options of the whole reconstruction; every stage's options are composed here whole.
-struct ReconstructOptions {
-  /// Images → absolute phase (decode/decoder.h): plan, phase method, unwrapping, order
-  /// checks. decode.all_axes: with both axes decoded, triangulate from column and row by
-  /// least squares (slower) instead of from the column alone. decode.noise_limited_thresholds
-  /// is set when max_gross_fraction > 0 (see there).
-  DecodeOptions decode;
-  TriangulatorOptions triangulation;
-  /// When most camera rows need the Newton step after the triangulation.polynomial_degree
-  /// guess (a strongly distorted projector), try a degree-3 guess before the step and keep it
-  /// when every pixel still meets the tolerance without the run-time Newton fallback (a 20 %
-  /// smaller per-pixel table). Mild projectors need no step at the default degree, which is
-  /// cheaper still (Horner + one division per pixel).
-  bool economical_triangulation = true;
+/// Stage point filters: drop points by their predicted noise (off by default).
+struct PointFilterOptions {
   /// > 0: drop points whose predicted along-ray noise σ_r (noise law with the measured B and
   /// σ_I, exact triangulation derivative) exceeds this, mm. 0 (default): keep them; their
   /// noise is what the law predicts, but at grazing illumination it can exceed a scanner's
@@ -65,22 +53,85 @@ struct ReconstructOptions {
   bool IsValid(std::string* why) const;
 };
 
-/// Wall time of each stage of one reconstruction, milliseconds.
-/// The single pass (decode_pass.h) counts phase and hierarchical unwrapping as phase_ms.
-struct StageTimes {
-  double phase_ms = 0, unwrap_ms = 0, repair_ms = 0, triangulate_ms = 0, total_ms = 0;
+/// Options of the whole reconstruction, one member per stage, each composed whole.
+struct ReconstructOptions {
+  /// Stages phase, unwrap and order checks: images → absolute phase (decode/decoder.h).
+  /// decode.all_axes: with both axes decoded, triangulate from column and row by least
+  /// squares (slower) instead of from the column alone. decode.noise_limited_thresholds is
+  /// set when filters.max_gross_fraction > 0 (see there).
+  DecodeOptions decode;
+  /// Stage triangulate.
+  TriangulatorOptions triangulation;
+  /// When most camera rows need the Newton step after the triangulation.polynomial_degree
+  /// guess (a strongly distorted projector), try a degree-3 guess before the step and keep it
+  /// when every pixel still meets the tolerance without the run-time Newton fallback (a 20 %
+  /// smaller per-pixel table). Mild projectors need no step at the default degree, which is
+  /// cheaper still (Horner + one division per pixel).
+  bool economical_triangulation = true;
+  /// Stage point filters.
+  PointFilterOptions filters;
+
+  bool IsValid(std::string* why) const;
 };
 
-/// Result of a reconstruction: the decoded phase (DecodedScan) and the points; also holds the
-/// buffers reused by the next frame.
-struct Reconstruction : DecodedScan {
-  cv::Mat_<cv::Vec3f> xyz;      ///< H×W, mm, camera frame; NaN where invalid.
-  cv::Mat_<uint8_t> valid;      ///< H×W, 1 = a 3D point.
+/// Wall time of each stage of one reconstruction, milliseconds.
+/// The single pass (decode_pass.h) counts phase and hierarchical unwrapping as phase_ms; the
+/// fused path counts the triangulation of its row blocks there too.
+struct StageTimes {
+  double phase_ms = 0, unwrap_ms = 0, repair_ms = 0, triangulate_ms = 0, filter_ms = 0,
+         total_ms = 0;
+};
+
+/// Stage triangulate: how the points were made.
+struct TriangulationSummary {
+  /// "fused" (row blocks triangulated in the single pass, then the revised pixels), "rows"
+  /// (after decoding), "telecentric" or "column-row" (both axes, least squares).
+  const char* path = "";
+  long points = 0;          ///< valid points it made (before the point filters).
+  long revised_pixels = 0;  ///< fused: pixels triangulated again after the order checks.
+};
+
+/// Stage point filters: what they dropped.
+struct PointFilterSummary {
   long noisy_points = 0;        ///< dropped by max_point_sigma_mm.
   long budget_points = 0;       ///< dropped by max_gross_fraction.
   double expected_gross = 0.0;  ///< expected points > gross_mm off among those kept.
+};
+
+/// What the stages after decoding report (decoding's own summary is in decoded.summary).
+struct ReconstructionSummary {
+  TriangulationSummary triangulation;
+  PointFilterSummary filters;
   StageTimes times;
-  long points = 0;
+  long points = 0;  ///< valid 3D points of the result.
+};
+
+/// Result of a reconstruction: the decoded maps and their summary, the points, and the
+/// summary of the later stages. Reusing the object for the next frame reuses its maps.
+struct Reconstruction {
+  DecodedScan decoded;      ///< absolute phase, modulation, texture; decoded.summary.
+  cv::Mat_<cv::Vec3f> xyz;  ///< H×W, mm, camera frame; NaN where invalid.
+  cv::Mat_<uint8_t> valid;  ///< H×W, 1 = a 3D point.
+  ReconstructionSummary summary;
+};
+
+/// One line per stage: method, σ_I, unwrapping counts, points, dropped points and times.
+std::string BriefReport(const Reconstruction& reconstruction);
+
+/// The scratch buffers of the stages (row coordinates per thread, revised pixels, coordinate
+/// maps), kept between frames: a studio or a binding that reconstructs frame after frame
+/// passes the same workspace each time. Not thread-safe: one workspace per concurrent call.
+class ReconstructionWorkspace {
+ public:
+  ReconstructionWorkspace();
+  ~ReconstructionWorkspace();
+  ReconstructionWorkspace(ReconstructionWorkspace&&) noexcept;
+  ReconstructionWorkspace& operator=(ReconstructionWorkspace&&) noexcept;
+
+ private:
+  friend class Reconstructor;
+  struct Buffers;
+  std::unique_ptr<Buffers> buffers_;
 };
 
 /// A scanner for one calibration and one pattern sequence: plans the decoding and
@@ -97,11 +148,22 @@ class Reconstructor {
   Reconstructor& operator=(Reconstructor&&) noexcept;
 
   /// images: one per pattern, in pattern order, CV_8UC1 or CV_16UC1, camera size. Reuses
-  /// `out`'s buffers. Throws InvalidArgumentError on a count, size or depth mismatch, naming
+  /// `out`'s maps and `workspace`'s buffers. Runs the stages phase → unwrap → order checks →
+  /// triangulate → point filters, fused into the single pass where it applies (see
+  /// UsesFusedPath). Throws InvalidArgumentError on a count, size or depth mismatch, naming
   /// the image.
+  void Reconstruct(std::span<const cv::Mat> images,
+                   ReconstructionWorkspace* workspace,
+                   Reconstruction* out,
+                   const ProgressCallback& progress = {}) const;
+  /// As above with a workspace of its own (allocated per call).
   void Reconstruct(std::span<const cv::Mat> images,
                    Reconstruction* out,
                    const ProgressCallback& progress = {}) const;
+
+  /// Whether images of this depth (8 or 16) take the fused path: decoded by the single pass
+  /// with each block of rows triangulated while in cache.
+  bool UsesFusedPath(int bit_depth) const;
 
   const ScanPlan& plan() const { return decoder_.plan(); }
   const Decoder& decoder() const { return decoder_; }
@@ -113,11 +175,21 @@ class Reconstructor {
   int primary_extent() const;
 
  private:
+  // The stages after decoding (reconstruct.cc).
+  void ReconstructFused(std::span<const cv::Mat> images,
+                        ReconstructionWorkspace::Buffers* buffers,
+                        Reconstruction* out,
+                        Progress* progress) const;
+  void TriangulateStage(ReconstructionWorkspace::Buffers* buffers, Reconstruction* out) const;
+  void FilterPointsStage(Reconstruction* out) const;
   /// Drops the points of largest predicted noise while the expected fraction of gross
-  /// outliers exceeds options.max_gross_fraction (see reconstruct.cc).
-  void DropForGrossBudget(const cv::Mat_<float>& modulation,
-                          Reconstruction* out,
-                          std::atomic<long>* points) const;
+  /// outliers exceeds options.filters.max_gross_fraction (see reconstruct.cc).
+  void DropForGrossBudget(Reconstruction* out) const;
+  /// Triangulates rows [y0, y1) of the primary axis' absolute phase; returns their points.
+  long TriangulateRows(int y0,
+                       int y1,
+                       ReconstructionWorkspace::Buffers* buffers,
+                       Reconstruction* out) const;
 
   Calibration calibration_;
   ReconstructOptions options_;

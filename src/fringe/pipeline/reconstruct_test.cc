@@ -102,7 +102,7 @@ TEST(ReconstructTest, GrossOutlierBudgetDropsTheNoisiestPoints) {
   const std::vector<PatternSpec> patterns = MakePatternSet(set);
   const Simulation sim = Simulate(scene, patterns);
   ReconstructOptions budget_options;
-  budget_options.max_gross_fraction = 5e-6;
+  budget_options.filters.max_gross_fraction = 5e-6;
   const Reconstructor plain(scene.calibration, patterns);
   const Reconstructor budget(scene.calibration, patterns, budget_options);
   Reconstruction a, b;
@@ -113,11 +113,12 @@ TEST(ReconstructTest, GrossOutlierBudgetDropsTheNoisiestPoints) {
   const EvaluationReport ea = Evaluate(a.xyz, a.valid, sim.truth, predicted);
   const EvaluationReport eb = Evaluate(b.xyz, b.valid, sim.truth, predicted);
   std::cout << "no budget: " << ea.BriefReport() << "\nbudget 5e-6: " << eb.BriefReport() << " ("
-            << b.budget_points << " dropped, " << b.expected_gross << " expected)\n";
-  EXPECT_EQ(a.budget_points, 0);
+            << b.summary.filters.budget_points << " dropped, " << b.summary.filters.expected_gross
+            << " expected)\n";
+  EXPECT_EQ(a.summary.filters.budget_points, 0);
   EXPECT_GT(ea.gross_outlier_fraction, 1e-5);  // the case needs the budget
-  EXPECT_GT(b.budget_points, 0);
-  EXPECT_LE(b.expected_gross, 5e-6 * static_cast<double>(b.points) + 1e-9);
+  EXPECT_GT(b.summary.filters.budget_points, 0);
+  EXPECT_LE(b.summary.filters.expected_gross, 5e-6 * static_cast<double>(b.summary.points) + 1e-9);
   EXPECT_LE(eb.gross_outlier_fraction, 1e-5);
   EXPECT_LE(eb.rms_over_predicted, 1.05);
   // The dropped points are the dim ones: the completeness loss is the price, not a collapse.
@@ -127,7 +128,7 @@ TEST(ReconstructTest, GrossOutlierBudgetDropsTheNoisiestPoints) {
       ASSERT_EQ(b.valid(y, x) != 0, std::isfinite(b.xyz(y, x)[2]));
   // Options are checked.
   ReconstructOptions bad;
-  bad.max_gross_fraction = 1.0;
+  bad.filters.max_gross_fraction = 1.0;
   std::string why;
   EXPECT_FALSE(bad.IsValid(&why));
   EXPECT_NE(why.find("max_gross_fraction"), std::string::npos);
@@ -145,15 +146,16 @@ TEST(ReconstructTest, SinglePassEqualsStageByStage) {
   Reconstruction fused, staged;
   Reconstructor(scene.calibration, patterns).Reconstruct(sim.images, &fused);
   Reconstructor(scene.calibration, patterns, staged_options).Reconstruct(sim.images, &staged);
-  EXPECT_TRUE(fused.groups.empty());
-  EXPECT_EQ(staged.groups.size(), 3u);
-  EXPECT_GT(fused.low_confidence_pixels, 0);
-  EXPECT_GT(fused.grown_pixels, 0);
-  EXPECT_EQ(fused.low_confidence_pixels, staged.low_confidence_pixels);
-  EXPECT_EQ(fused.grown_pixels, staged.grown_pixels);
-  EXPECT_EQ(fused.order_outliers, staged.order_outliers);
-  EXPECT_EQ(fused.points, staged.points);
-  EXPECT_DOUBLE_EQ(fused.noise_sigma, staged.noise_sigma);
+  EXPECT_TRUE(fused.decoded.groups.empty());
+  EXPECT_EQ(staged.decoded.groups.size(), 3u);
+  EXPECT_GT(fused.decoded.summary.low_confidence_pixels, 0);
+  EXPECT_GT(fused.decoded.summary.grown_pixels, 0);
+  EXPECT_EQ(fused.decoded.summary.low_confidence_pixels,
+            staged.decoded.summary.low_confidence_pixels);
+  EXPECT_EQ(fused.decoded.summary.grown_pixels, staged.decoded.summary.grown_pixels);
+  EXPECT_EQ(fused.decoded.summary.order_outliers, staged.decoded.summary.order_outliers);
+  EXPECT_EQ(fused.summary.points, staged.summary.points);
+  EXPECT_DOUBLE_EQ(fused.decoded.summary.noise_sigma, staged.decoded.summary.noise_sigma);
   EXPECT_EQ(cv::countNonZero(fused.valid != staged.valid), 0);
   double max_diff = 0.0;
   long finite_mismatch = 0;  // the single pass triangulates in the pass and revises after
@@ -166,9 +168,9 @@ TEST(ReconstructTest, SinglePassEqualsStageByStage) {
     }
   EXPECT_EQ(finite_mismatch, 0);
   EXPECT_LE(max_diff, 1e-4);
-  for (const auto& [a, b] : {std::pair{&fused.wrapped, &staged.wrapped},
-                             std::pair{&fused.modulation, &staged.modulation},
-                             std::pair{&fused.texture, &staged.texture}}) {
+  for (const auto& [a, b] : {std::pair{&fused.decoded.wrapped, &staged.decoded.wrapped},
+                             std::pair{&fused.decoded.modulation, &staged.decoded.modulation},
+                             std::pair{&fused.decoded.texture, &staged.decoded.texture}}) {
     cv::Mat diff;
     cv::absdiff(*a, *b, diff);
     cv::patchNaNs(diff, 0.0);
@@ -321,7 +323,7 @@ TEST(ReconstructTest, CalibratedProjectorResponseIsCorrected) {
   EXPECT_GT(uncorrected.rms_over_predicted, 10.0);
   EXPECT_LE(corrected.rms_over_predicted, 1.7);
   EXPECT_GE(corrected.completeness, 0.99);
-  EXPECT_NE(r.phase_messages[0].find("response corrected"), std::string::npos);
+  EXPECT_NE(r.decoded.summary.phase_messages[0].find("response corrected"), std::string::npos);
 }
 
 // Orthogonal FTP: an x-fringe and a y-fringe image of the same frequency (plus the marker)
@@ -357,7 +359,7 @@ TEST(ReconstructTest, SixteenBitScanIsNotReducedToEightBits) {
   const Reconstructor reconstructor(scene.calibration, patterns);
   Reconstruction r;
   reconstructor.Reconstruct(sim.images, &r);
-  EXPECT_EQ(r.bit_depth, 16);
+  EXPECT_EQ(r.decoded.summary.bit_depth, 16);
   const EvaluationReport e = Evaluate(r.xyz, r.valid, sim.truth);
   // Noise-free 16-bit quantization (1/65535 of full scale) leaves ~1e-4 mm errors; 8-bit
   // would leave ~0.02 mm at this geometry.
@@ -444,7 +446,7 @@ TEST(ReconstructRealCaptureTest, SlmasterMonoReconstructsDenseAndConsistent) {
   FRINGE_REQUIRE_SHARED_CAPTURE(capture, "slmaster-mono");
   const Scan scan = LoadScan(capture / "scan.json");
   const Reconstruction r = ReconstructScan(scan);
-  EXPECT_GT(r.points, 150000);  // the relief covers ~2e5 pixels
+  EXPECT_GT(r.summary.points, 150000);  // the relief covers ~2e5 pixels
   long depth_ok = 0, jumps = 0, neighbours = 0;
   for (int y = 0; y < r.xyz.rows; ++y) {
     for (int x = 0; x < r.xyz.cols; ++x) {
@@ -460,7 +462,7 @@ TEST(ReconstructRealCaptureTest, SlmasterMonoReconstructsDenseAndConsistent) {
     }
   }
   // ~0.5 % of the points lie on a background surface at the left image border (~1.4 m).
-  EXPECT_GT(static_cast<double>(depth_ok) / r.points, 0.99);
+  EXPECT_GT(static_cast<double>(depth_ok) / r.summary.points, 0.99);
   // This rig resolves ~2 mm of depth per projector pixel (730 mm away, 108 mm baseline), so
   // its depth noise is ~0.5 mm; a fringe-order error moves a point by a whole period
   // (60 projector pixels, > 50 mm). Neighbours more than 10 mm apart (20 sigma of the noise)
@@ -472,11 +474,11 @@ TEST(ReconstructRealCaptureTest, SlmasterMonoReconstructsDenseAndConsistent) {
   const double periods = 32.0, stripes = 64.0, width = scan.calibration.projector.width;
   for (int y = 0; y < r.xyz.rows; ++y) {
     for (int x = 0; x < r.xyz.cols; ++x) {
-      if (!r.valid(y, x) || !r.gray.valid(y, x)) continue;
-      const double uc = (r.gray.stripe(y, x) + 0.5) * width / stripes - 0.5;
+      if (!r.valid(y, x) || !r.decoded.gray.valid(y, x)) continue;
+      const double uc = (r.decoded.gray.stripe(y, x) + 0.5) * width / stripes - 0.5;
       const double phic = 2.0 * std::numbers::pi * periods * uc / width;
       ++total;
-      if (std::abs(r.unwrapped(y, x) - phic) < 0.75 * std::numbers::pi) ++consistent;
+      if (std::abs(r.decoded.unwrapped(y, x) - phic) < 0.75 * std::numbers::pi) ++consistent;
     }
   }
   ASSERT_GT(total, 0);
