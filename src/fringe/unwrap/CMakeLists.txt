@@ -1,6 +1,11 @@
 fringe_add_module(NAME unwrap
   SOURCES temporal.cc gray_code.cc order_consistency.cc order_outliers.cc order_growth.cc
-          spatial.cc marker.cc
+          marker.cc
+          # Spatial unwrapping: the method table, the shared parts, one file per method.
+          spatial/spatial.cc spatial/common.cc
+          spatial/scanline.cc spatial/flood_fill.cc spatial/quality_guided.cc
+          spatial/multilevel.cc spatial/reliability.cc spatial/goldstein.cc
+          spatial/least_squares.cc spatial/tiled.cc
   PUBLIC_DEPS fringe::core opencv_core
   PRIVATE_DEPS opencv_imgproc)
 # As in the phase module: errno and trapping comparisons would keep branches in the per-pixel

@@ -9,7 +9,8 @@
 // of a region (one 2πk for all its pixels) is arbitrary: spatial continuity cannot know it.
 // Make the phase absolute with a projected marker or a reference phase map (marker.h).
 //
-// Methods (SpatialMethod, CLI names in brackets):
+// Methods (SpatialMethod, CLI names in brackets; SpatialMethods() is the table of them, each
+// row defined beside its code in fringe/unwrap/spatial/<method>.cc):
 //   scanline [scanline]     raster order, each pixel from its left (else upper) neighbour;
 //                           pixels raster order cannot reach are filled breadth-first.
 //   flood fill [flood]      breadth-first from the region's best pixel, ignores quality.
@@ -64,6 +65,7 @@
 #include <opencv2/core.hpp>
 
 #include <cstdint>
+#include <span>
 #include <string>
 #include <vector>
 
@@ -81,11 +83,11 @@ enum class SpatialMethod {
 };
 
 /// CLI name: "scanline", "flood", "quality", "multilevel", "reliability", "goldstein", "wls",
-/// "tiled".
+/// "tiled" (SpatialMethodInfo::name); "unknown" for a value that is not a SpatialMethod.
 const char* ToString(SpatialMethod method);
 /// Inverse of ToString. Throws InvalidArgumentError listing the names for an unknown one.
 SpatialMethod ParseSpatialMethod(const std::string& name);
-/// Every method, in enum order.
+/// Every method, in enum order (the methods of SpatialMethods()).
 std::vector<SpatialMethod> AllSpatialMethods();
 
 struct SpatialUnwrapOptions {
@@ -141,11 +143,36 @@ struct SpatialUnwrapResult {
 /// `valid` (H×W CV_8UC1, non-zero = usable; empty = every finite pixel) with `quality`
 /// (H×W CV_32FC1, larger = better, non-finite = worst; empty = second-difference
 /// reliability). Throws InvalidArgumentError on an empty map, wrong types, size mismatches
-/// (naming both sizes) or invalid options.
+/// (naming both sizes) or invalid options. Runs GetSpatialMethodInfo(options.method).unwrap.
 SpatialUnwrapResult UnwrapSpatial(const cv::Mat& wrapped,
                                   const cv::Mat& valid,
                                   const cv::Mat& quality,
                                   const SpatialUnwrapOptions& options = {});
+
+/// One row of the method table: what the CLI, help texts, benchmarks and tests know of a
+/// method. Each method's row is defined in its own file (fringe/unwrap/spatial/<method>.cc).
+struct SpatialMethodInfo {
+  SpatialMethod method;
+  /// CLI name (ToString, ParseSpatialMethod), e.g. "multilevel".
+  const char* name;
+  /// One line for help texts.
+  const char* summary;
+  /// The SpatialUnwrapOptions fields the method reads, comma-separated, e.g.
+  /// "quality_levels, min_region_pixels, count_residues".
+  const char* options;
+  /// Whether the method reads the caller's `quality` map (false: it ignores it).
+  bool uses_quality;
+  /// UnwrapSpatial for this method (options.method is ignored): the same checks and errors.
+  SpatialUnwrapResult (*unwrap)(const cv::Mat& wrapped,
+                                const cv::Mat& valid,
+                                const cv::Mat& quality,
+                                const SpatialUnwrapOptions& options);
+};
+
+/// Every method's row, in enum order (row i describes SpatialMethod i).
+std::span<const SpatialMethodInfo> SpatialMethods();
+/// The row of `method`. Throws InvalidArgumentError for a value that is not a SpatialMethod.
+const SpatialMethodInfo& GetSpatialMethodInfo(SpatialMethod method);
 
 /// Second-difference reliability of Herráez et al. (2002): R = 1/D with
 /// D² = H² + V² + D₁² + D₂², H = W(φ(x-1) - φ) - W(φ - φ(x+1)) and likewise vertically and on
