@@ -13,6 +13,10 @@
 #include <map>
 #include <numbers>
 #include <random>
+#include <set>
+#include <span>
+#include <sstream>
+#include <string>
 
 namespace fringe {
 namespace {
@@ -189,6 +193,69 @@ TEST_P(EveryMethod, DegenerateShapesUnwrapAlongTheirOnlyAxis) {
   }
 }
 
+bool SameBits(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && a.isContinuous() && b.isContinuous() &&
+         std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
+}
+
+TEST_P(EveryMethod, TableRowDescribesTheMethodAndItsEntryPointUnwrapsExactly) {
+  const SpatialMethodInfo& info = GetSpatialMethodInfo(GetParam());
+  EXPECT_EQ(info.method, GetParam());
+  ASSERT_NE(info.name, nullptr);
+  EXPECT_STREQ(ToString(GetParam()), info.name);
+  EXPECT_EQ(ParseSpatialMethod(info.name), GetParam());
+  ASSERT_NE(info.summary, nullptr);
+  EXPECT_GT(std::strlen(info.summary), 0u);
+  // Options: a comma-separated list of SpatialUnwrapOptions fields (every method reads the
+  // region size and the residue switch).
+  ASSERT_NE(info.options, nullptr);
+  const std::set<std::string> fields = {"quality_levels",
+                                        "band_rows",
+                                        "min_region_pixels",
+                                        "residue_filter_size",
+                                        "max_box_size",
+                                        "max_iterations",
+                                        "tolerance",
+                                        "count_residues"};
+  std::set<std::string> read;
+  std::stringstream list(info.options);
+  for (std::string field; std::getline(list, field, ',');) {
+    field.erase(0, field.find_first_not_of(' '));
+    EXPECT_TRUE(fields.count(field)) << info.name << ": \"" << field << "\" is not an option";
+    read.insert(field);
+  }
+  EXPECT_TRUE(read.count("min_region_pixels")) << info.name;
+  EXPECT_TRUE(read.count("count_residues")) << info.name;
+  ASSERT_NE(info.unwrap, nullptr);
+
+  // The entry point is UnwrapSpatial for its method, whatever options.method says.
+  const cv::Mat_<float> truth = Peaks(96, 128, 25.0);
+  std::mt19937_64 rng = testing::TestRng();
+  const cv::Mat_<float> wrapped = WrapMap(truth, 0.0, &rng);
+  SpatialUnwrapOptions options;
+  options.residue_filter_size = 1;  // as in NoiseFreeSmoothSurfaceIsExact
+  options.method = GetParam() == SpatialMethod::kScanline ? SpatialMethod::kWeightedLeastSquares
+                                                          : SpatialMethod::kScanline;
+  const SpatialUnwrapResult r = info.unwrap(wrapped, cv::Mat(), cv::Mat(), options);
+  const Score s = ScoreResult(r, truth, wrapped);
+  EXPECT_EQ(r.regions, 1);
+  EXPECT_EQ(s.valid, 96 * 128);
+  EXPECT_EQ(s.correct, 1.0);
+  EXPECT_LE(s.max_congruence_error, kCongruenceTolerance);
+  options.method = GetParam();
+  const SpatialUnwrapResult u = UnwrapSpatial(wrapped, cv::Mat(), cv::Mat(), options);
+  EXPECT_TRUE(SameBits(r.phase, u.phase));
+  EXPECT_TRUE(SameBits(r.labels, u.labels));
+  // Its checks are UnwrapSpatial's, for its own method.
+  options.quality_levels = 0;
+  EXPECT_THROW_MSG(info.unwrap(wrapped, cv::Mat(), cv::Mat(), options),
+                   InvalidArgumentError,
+                   "UnwrapSpatial: invalid options: quality_levels = 0");
+  EXPECT_THROW_MSG(info.unwrap(cv::Mat(), cv::Mat(), cv::Mat(), {}),
+                   InvalidArgumentError,
+                   "UnwrapSpatial: empty wrapped phase");
+}
+
 INSTANTIATE_TEST_SUITE_P(Spatial,
                          EveryMethod,
                          ::testing::ValuesIn(AllSpatialMethods()),
@@ -200,6 +267,51 @@ TEST(SpatialTest, NamesRoundTripAndUnknownNamesListTheChoices) {
                    InvalidArgumentError,
                    "unknown spatial unwrapping method \"fastest\" (expected one of scanline, "
                    "flood, quality, multilevel, reliability, goldstein, wls, tiled)");
+}
+
+TEST(SpatialTest, MethodTableHasOneRowPerMethodInEnumOrder) {
+  const std::span<const SpatialMethodInfo> methods = SpatialMethods();
+  ASSERT_EQ(methods.size(), static_cast<size_t>(SpatialMethod::kTiledMultilevel) + 1);
+  std::set<std::string> names;
+  for (size_t i = 0; i < methods.size(); ++i) {
+    EXPECT_EQ(methods[i].method, static_cast<SpatialMethod>(i));
+    EXPECT_EQ(&GetSpatialMethodInfo(methods[i].method), &methods[i]);
+    EXPECT_TRUE(names.insert(methods[i].name).second) << methods[i].name;
+  }
+  EXPECT_EQ(AllSpatialMethods().size(), methods.size());
+  EXPECT_STREQ(ToString(static_cast<SpatialMethod>(99)), "unknown");
+  EXPECT_THROW_MSG(GetSpatialMethodInfo(static_cast<SpatialMethod>(99)),
+                   InvalidArgumentError,
+                   "GetSpatialMethodInfo: method = 99 is not a SpatialMethod");
+  SpatialUnwrapOptions options;
+  options.method = static_cast<SpatialMethod>(99);
+  EXPECT_THROW_MSG(UnwrapSpatial(cv::Mat_<float>(4, 5, 0.0f), cv::Mat(), cv::Mat(), options),
+                   InvalidArgumentError,
+                   "UnwrapSpatial: invalid options: method = 99 is not a SpatialMethod");
+  EXPECT_THROW_MSG(UnwrapSpatial(cv::Mat(), cv::Mat(), cv::Mat(), options),
+                   InvalidArgumentError,
+                   "UnwrapSpatial: empty wrapped phase");
+}
+
+TEST(SpatialTest, MethodsWhoseRowSaysTheyIgnoreQualityGiveTheSameBitsWithOne) {
+  const cv::Mat_<float> truth = Peaks(96, 128, 20.0);
+  std::mt19937_64 rng = testing::TestRng();
+  const cv::Mat_<float> wrapped = WrapMap(truth, 0.6, &rng);
+  cv::Mat_<float> quality(wrapped.size());
+  std::uniform_real_distribution<float> u(0.0f, 1.0f);
+  for (int i = 0; i < static_cast<int>(quality.total()); ++i) quality(i) = u(rng);
+  int ignoring = 0;
+  for (const SpatialMethodInfo& info : SpatialMethods()) {
+    if (info.uses_quality) continue;
+    ++ignoring;
+    SpatialUnwrapOptions options;
+    options.method = info.method;
+    const SpatialUnwrapResult with = UnwrapSpatial(wrapped, cv::Mat(), quality, options);
+    const SpatialUnwrapResult without = UnwrapSpatial(wrapped, cv::Mat(), cv::Mat(), options);
+    EXPECT_TRUE(SameBits(with.phase, without.phase)) << info.name;
+    EXPECT_TRUE(SameBits(with.labels, without.labels)) << info.name;
+  }
+  EXPECT_EQ(ignoring, 2);  // scanline and reliability sorting
 }
 
 TEST(SpatialTest, VortexHasExactlyOneResidue) {
@@ -421,11 +533,6 @@ OracleCase RandomCase(int rows, int cols, double noise_rad, bool speckle, std::m
                             : static_cast<float>(std::floor(v * 16.0));
   }
   return c;
-}
-
-bool SameBits(const cv::Mat& a, const cv::Mat& b) {
-  return a.size() == b.size() && a.type() == b.type() && a.isContinuous() && b.isContinuous() &&
-         std::memcmp(a.data, b.data, a.total() * a.elemSize()) == 0;
 }
 
 TEST(SpatialTest, FastPathsDecideEveryPixelAsTheReference) {
