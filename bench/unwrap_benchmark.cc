@@ -6,8 +6,9 @@
 //   BM_UnwrapWithGrayCode6     complementary code (2^6 = 2·32 periods), decoded stripes given.
 //   BM_GrayCodeDecodeAndUnwrap both steps, as a scan runs them.
 //   BM_RepairFringeOrders      a smooth absolute phase map with 1 % isolated order errors.
-//   BM_UnwrapSpatial/<method>  spatial unwrapping of one wrapped map (64 periods across, a
-//                              wavy surface, σ = 0.1 rad), default options, no quality map;
+//   BM_UnwrapSpatial/<i>       spatial unwrapping of one wrapped map (64 periods across, a
+//                              wavy surface, σ = 0.1 rad) by every row i of SpatialMethods()
+//                              (label: its name), default options, no quality map;
 //                              counter `correct` = fraction of pixels with the right order.
 //   BM_LocateMarker            sub-pixel marker line per row + absolute phase for one region.
 #include "fringe/unwrap/gray_code.h"
@@ -205,11 +206,13 @@ const SpatialInput& Spatial() {
   return input;
 }
 
+// Argument i = row i of the method table (SpatialMethods(): SpatialMethod i).
 void BM_UnwrapSpatial(benchmark::State& state) {
   const SpatialInput& in = Spatial();
+  const SpatialMethodInfo& method = SpatialMethods()[state.range(0)];
   SpatialUnwrapOptions options;
-  options.method = static_cast<SpatialMethod>(state.range(0));
-  state.SetLabel(ToString(options.method));
+  options.method = method.method;
+  state.SetLabel(method.name);
   SpatialUnwrapResult r;
   for (auto _ : state) {
     r = UnwrapSpatial(in.wrapped, cv::Mat(), cv::Mat(), options);
@@ -223,7 +226,7 @@ void BM_UnwrapSpatial(benchmark::State& state) {
   SetPixels(state);
 }
 BENCHMARK(BM_UnwrapSpatial)
-    ->DenseRange(0, static_cast<int>(SpatialMethod::kTiledMultilevel))
+    ->DenseRange(0, static_cast<int>(SpatialMethods().size()) - 1)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
