@@ -11,6 +11,7 @@
 //                              (label: its name), default options, no quality map;
 //                              counter `correct` = fraction of pixels with the right order.
 //   BM_LocateMarker            sub-pixel marker line per row + absolute phase for one region.
+#include "fringe/core/angles.h"
 #include "fringe/unwrap/gray_code.h"
 #include "fringe/unwrap/marker.h"
 #include "fringe/unwrap/order_consistency.h"
@@ -30,11 +31,6 @@ namespace {
 constexpr int kCols = 1280, kRows = 1024;
 constexpr double kPi = std::numbers::pi;
 
-double Wrap(double phi) {
-  double w = std::remainder(phi, 2.0 * kPi);
-  return w <= -kPi ? w + 2.0 * kPi : w;
-}
-
 // Camera pixel (x, y) sees projector column u = x + 0.5·sin(y/50) (projector as wide as the
 // camera).
 double Column(int x, int y) { return std::min(kCols - 1.0, x + 0.5 * std::sin(y / 50.0)); }
@@ -48,7 +44,8 @@ WrappedLevel MakeLevel(double periods, double noise_rad, std::mt19937_64* rng) {
   for (int y = 0; y < kRows; ++y) {
     for (int x = 0; x < kCols; ++x) {
       const double u = std::max(0.0, Column(x, y));
-      level.phase(y, x) = static_cast<float>(Wrap(2 * kPi * periods * u / kCols + noise(*rng)));
+      level.phase(y, x) =
+          static_cast<float>(WrapAngle(2 * kPi * periods * u / kCols + noise(*rng)));
     }
   }
   return level;
@@ -198,7 +195,7 @@ const SpatialInput& Spatial() {
       for (int x = 0; x < kCols; ++x) {
         const double phi = 2 * kPi * 64 * Column(x, y) / kCols + 3.0 * std::sin(y / 90.0);
         in.truth(y, x) = static_cast<float>(phi);
-        in.wrapped(y, x) = static_cast<float>(Wrap(phi + noise(rng)));
+        in.wrapped(y, x) = static_cast<float>(WrapAngle(phi + noise(rng)));
       }
     }
     return in;

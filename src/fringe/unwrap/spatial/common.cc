@@ -63,7 +63,7 @@ Prepared Prepare(const cv::Mat& wrapped, const cv::Mat& valid) {
       for (int x = 0; x < wrapped.cols; ++x) {
         const bool ok = std::isfinite(w[x]) && (v == nullptr || v[x] != 0);
         m[x] = ok ? 1 : 0;
-        phi[x] = ok ? Wrap(w[x]) : 0.0f;
+        phi[x] = ok ? WrapAngleFast(w[x]) : 0.0f;
       }
     }
   });
@@ -90,10 +90,10 @@ cv::Mat_<float> SquaredSecondDifferences(const Prepared& p) {
       auto pixel = [&](int x, int xl, int xr, float edge) {
         // xl, xr: left/right columns (clamped); edge = 0 when one of them is outside.
         const float v = c[x];
-        const float h = Wrap(c[xl] - v) - Wrap(v - c[xr]);
-        const float vv = Wrap(u[x] - v) - Wrap(v - d[x]);
-        const float d1 = Wrap(u[xl] - v) - Wrap(v - d[xr]);
-        const float d2 = Wrap(u[xr] - v) - Wrap(v - d[xl]);
+        const float h = WrapAngleFast(c[xl] - v) - WrapAngleFast(v - c[xr]);
+        const float vv = WrapAngleFast(u[x] - v) - WrapAngleFast(v - d[x]);
+        const float d1 = WrapAngleFast(u[xl] - v) - WrapAngleFast(v - d[xr]);
+        const float d2 = WrapAngleFast(u[xr] - v) - WrapAngleFast(v - d[xl]);
         const float wh = edge * mc[xl] * mc[xr];
         const float wv = static_cast<float>(mu[x] * md[x]);
         const float w1 = edge * mu[xl] * md[xr];
@@ -147,10 +147,10 @@ cv::Mat_<int8_t> Residues(const Prepared& p, long* count) {
       int8_t* out = res[y];
       int n = 0;
       for (int x = 0; x + 1 < cols; ++x) {  // branch-free: vectorises
-        const float s = Wrap(a[x + 1] - a[x]) + Wrap(b[x + 1] - a[x + 1]) + Wrap(b[x] - b[x + 1]) +
-                        Wrap(a[x] - b[x]);
+        const float s = WrapAngleFast(a[x + 1] - a[x]) + WrapAngleFast(b[x + 1] - a[x + 1]) +
+                        WrapAngleFast(b[x] - b[x + 1]) + WrapAngleFast(a[x] - b[x]);
         const int ok = ma[x] & ma[x + 1] & mb[x] & mb[x + 1];
-        const int charge = ok * static_cast<int>(std::nearbyint(s * kInvTwoPi));
+        const int charge = ok * static_cast<int>(std::nearbyint(s * kInvTwoPiF));
         out[x] = static_cast<int8_t>(charge);
         n += charge != 0;
       }
@@ -265,7 +265,7 @@ void FillField(const cv::Mat& wrapped, const cv::Mat& valid, Field* f) {
       for (int x = 0; x < f->cols; ++x) {
         const bool ok = std::isfinite(w[x]) && (in == nullptr || in[x] != 0);
         m[x + 1] = ok ? 1 : 0;
-        v[x + 1] = ok ? Wrap(w[x]) : 0.0f;
+        v[x + 1] = ok ? WrapAngleFast(w[x]) : 0.0f;
         n += ok;
       }
       counts[py] = n;
@@ -289,10 +289,10 @@ inline float PaddedD2(const float* c,
                       int x) {
   constexpr float kInf = std::numeric_limits<float>::infinity();
   const float v = c[x];
-  const float h = Wrap(c[x - 1] - v) - Wrap(v - c[x + 1]);
-  const float vv = Wrap(u[x] - v) - Wrap(v - d[x]);
-  const float d1 = Wrap(u[x - 1] - v) - Wrap(v - d[x + 1]);
-  const float d2 = Wrap(u[x + 1] - v) - Wrap(v - d[x - 1]);
+  const float h = WrapAngleFast(c[x - 1] - v) - WrapAngleFast(v - c[x + 1]);
+  const float vv = WrapAngleFast(u[x] - v) - WrapAngleFast(v - d[x]);
+  const float d1 = WrapAngleFast(u[x - 1] - v) - WrapAngleFast(v - d[x + 1]);
+  const float d2 = WrapAngleFast(u[x + 1] - v) - WrapAngleFast(v - d[x - 1]);
   const float wh = static_cast<float>(mc[x - 1] * mc[x + 1]);
   const float wv = static_cast<float>(mu[x] * md[x]);
   const float w1 = static_cast<float>(mu[x - 1] * md[x + 1]);
@@ -320,10 +320,10 @@ int RowResidues(const Field& f, int y) {
   const uint8_t* mb = ma + f.stride;
   int n = 0;
   for (int x = 0; x < f.cols; ++x) {
-    const float s = Wrap(a[x + 1] - a[x]) + Wrap(b[x + 1] - a[x + 1]) + Wrap(b[x] - b[x + 1]) +
-                    Wrap(a[x] - b[x]);
+    const float s = WrapAngleFast(a[x + 1] - a[x]) + WrapAngleFast(b[x + 1] - a[x + 1]) +
+                    WrapAngleFast(b[x] - b[x + 1]) + WrapAngleFast(a[x] - b[x]);
     const int ok = ma[x] & ma[x + 1] & mb[x] & mb[x + 1];
-    n += (ok * static_cast<int>(std::nearbyint(s * kInvTwoPi))) != 0;
+    n += (ok * static_cast<int>(std::nearbyint(s * kInvTwoPiF))) != 0;
   }
   return n;
 }

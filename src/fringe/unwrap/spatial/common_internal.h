@@ -13,6 +13,7 @@
 // before it did.
 #pragma once
 
+#include "fringe/core/angles.h"
 #include "fringe/core/parallel.h"
 #include "fringe/unwrap/spatial.h"
 
@@ -28,13 +29,9 @@
 
 namespace fringe::spatial_internal {
 
-constexpr float kTwoPi = 2.0f * std::numbers::pi_v<float>;
-constexpr float kInvTwoPi = 1.0f / kTwoPi;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr float kMaxReliability = 1e6f;
 constexpr float kBorderPenalty = 1e4f;
-
-inline float Wrap(float x) { return x - kTwoPi * std::nearbyint(x * kInvTwoPi); }
 
 // ---------------------------------------------------------------------------------------------
 // Checks and method rows.
@@ -191,7 +188,7 @@ struct Grower {
   // ψ of `to` from its unwrapped neighbour `from`: the value congruent to φ(to) nearest ψ(from).
   void UnwrapFrom(int from, int to) {
     const float phi_to = phi[to];
-    psi[to] = phi_to + kTwoPi * std::nearbyint((psi[from] - phi_to) * kInvTwoPi);
+    psi[to] = phi_to + kTwoPiF * std::nearbyint((psi[from] - phi_to) * kInvTwoPiF);
     open[to] = 0;
   }
   void Seed(int i) {
@@ -292,7 +289,7 @@ template <typename Weight>
   float order[4];
   bool agree = true;
   for (int c = 0; c < count; ++c) {
-    order[c] = std::nearbyint((psi[c] - phi) * kInvTwoPi);
+    order[c] = std::nearbyint((psi[c] - phi) * kInvTwoPiF);
     agree = agree && order[c] == order[0];
   }
   if (agree) return order[0];
@@ -437,7 +434,7 @@ long GrowField(Field* f, Queue* queue) {
       const uint8_t level = static_cast<uint8_t>(s[j]);
       if (level == kClosed) return;
       const float phi = v[j];
-      v[j] = phi + kTwoPi * std::nearbyint((from - phi) * kInvTwoPi);
+      v[j] = phi + kTwoPiF * std::nearbyint((from - phi) * kInvTwoPiF);
       s[j] = StateByte{kClosed};
       queue->Push(j, level);
       ++n;
@@ -485,7 +482,7 @@ long GrowFieldDeferred(Field* f, Queue* queue, const float* quality = nullptr) {
         from[count++] = nb[k];
       }
       const float phi = v[i];
-      v[i] = phi + kTwoPi * VotedOrder(phi, psi, count, [&](int c) { return q[from[c]]; });
+      v[i] = phi + kTwoPiF * VotedOrder(phi, psi, count, [&](int c) { return q[from[c]]; });
       s[i] = StateByte{kDone};
       ++n;
     }

@@ -182,7 +182,7 @@ void FollowBranchCuts(const Prepared& p,
     for (int i = 0; i < static_cast<int>(psi->total()); ++i) {
       if (!p.mask(i)) continue;
       const float phi = p.phi(i);
-      (*psi)(i) = phi + kTwoPi * std::nearbyint(((*psi)(i)-phi) * kInvTwoPi);
+      (*psi)(i) = phi + kTwoPiF * std::nearbyint(((*psi)(i)-phi) * kInvTwoPiF);
     }
   }
 }

@@ -52,11 +52,11 @@ void SolveLeastSquares(const Prepared& p,
     for (int x = 0; x < cols; ++x) {
       if (x + 1 < cols) {
         wx(y, x) = std::min(w(y, x) * w(y, x), w(y, x + 1) * w(y, x + 1));
-        gx(y, x) = Wrap(p.phi(y, x + 1) - p.phi(y, x));
+        gx(y, x) = WrapAngleFast(p.phi(y, x + 1) - p.phi(y, x));
       }
       if (y + 1 < rows) {
         wy(y, x) = std::min(w(y, x) * w(y, x), w(y + 1, x) * w(y + 1, x));
-        gy(y, x) = Wrap(p.phi(y + 1, x) - p.phi(y, x));
+        gy(y, x) = WrapAngleFast(p.phi(y + 1, x) - p.phi(y, x));
       }
     }
   }
@@ -132,7 +132,7 @@ void SolveLeastSquares(const Prepared& p,
     for (int xx = 0; xx < cols; ++xx) {
       if (!p.mask(y, xx)) continue;
       const float phi = p.phi(y, xx);
-      (*psi)(y, xx) = phi + kTwoPi * std::nearbyint((x(y, xx) - phi) * kInvTwoPi);
+      (*psi)(y, xx) = phi + kTwoPiF * std::nearbyint((x(y, xx) - phi) * kInvTwoPiF);
     }
   }
 }

@@ -40,7 +40,7 @@ void UnwrapGuidedDeferred(const std::vector<int>& seeds,
         psi[count] = g->psi[j];
         from[count++] = j;
       }
-      g->psi[i] = g->phi[i] + kTwoPi * VotedOrder(g->phi[i], psi, count, [&](int c) {
+      g->psi[i] = g->phi[i] + kTwoPiF * VotedOrder(g->phi[i], psi, count, [&](int c) {
                                 return quality[from[c]];
                               });
       g->open[i] = 0;

@@ -57,12 +57,12 @@ void UnwrapReliability(const Prepared& p, cv::Mat_<float>* psi) {
       const int i = row + x;
       if (!m[i]) continue;
       if (x + 1 < cols && m[i + 1]) {
-        const int t = -static_cast<int>(std::nearbyint((phi[i + 1] - phi[i]) * kInvTwoPi));
+        const int t = -static_cast<int>(std::nearbyint((phi[i + 1] - phi[i]) * kInvTwoPiF));
         keys.push_back(key_of(rel[i] + rel[i + 1]));
         ids.push_back(8u * i + static_cast<uint32_t>(t + 1));
       }
       if (y + 1 < rows && m[i + cols]) {
-        const int t = -static_cast<int>(std::nearbyint((phi[i + cols] - phi[i]) * kInvTwoPi));
+        const int t = -static_cast<int>(std::nearbyint((phi[i + cols] - phi[i]) * kInvTwoPiF));
         keys.push_back(key_of(rel[i] + rel[i + cols]));
         ids.push_back(8u * i + 4u + static_cast<uint32_t>(t + 1));
       }
@@ -124,7 +124,7 @@ void UnwrapReliability(const Prepared& p, cv::Mat_<float>* psi) {
     if (!m[i]) continue;
     int k;
     find(i, &k);
-    out[i] = phi[i] + kTwoPi * static_cast<float>(k);
+    out[i] = phi[i] + kTwoPiF * static_cast<float>(k);
   }
 }
 
@@ -173,7 +173,7 @@ SpatialUnwrapResult ReliabilityFast(const cv::Mat& wrapped,
   // (key, id) order: the reference's order.
   auto item_of = [&](int i, int dir) {
     const int j = dir ? i + cols : i + 1;
-    const int t = -static_cast<int>(std::nearbyint((phi[j] - phi[i]) * kInvTwoPi));
+    const int t = -static_cast<int>(std::nearbyint((phi[j] - phi[i]) * kInvTwoPiF));
     const float sum = rel[i] + rel[j];
     uint32_t bits;
     std::memcpy(&bits, &sum, sizeof bits);
@@ -216,9 +216,9 @@ SpatialUnwrapResult ReliabilityFast(const cv::Mat& wrapped,
         if (residues_here) {
           const float* a = phi + i;
           const float* b = a + cols;
-          const float sum =
-              Wrap(a[1] - a[0]) + Wrap(b[1] - a[1]) + Wrap(b[0] - b[1]) + Wrap(a[0] - b[0]);
-          charges += static_cast<int>(std::nearbyint(sum * kInvTwoPi)) != 0;
+          const float sum = WrapAngleFast(a[1] - a[0]) + WrapAngleFast(b[1] - a[1]) +
+                            WrapAngleFast(b[0] - b[1]) + WrapAngleFast(a[0] - b[0]);
+          charges += static_cast<int>(std::nearbyint(sum * kInvTwoPiF)) != 0;
         }
       }
       row_residues[y] = charges;
@@ -374,7 +374,7 @@ SpatialUnwrapResult ReliabilityFast(const cv::Mat& wrapped,
           k += node[root].offset;
           root = node[root].parent;
         }
-        out[x] = phi[i] + kTwoPi * static_cast<float>(k);
+        out[x] = phi[i] + kTwoPiF * static_cast<float>(k);
         l[x] = root;
       }
     }

@@ -35,11 +35,6 @@ const SpatialMethodRow* FindRow(SpatialMethod method) {
   return nullptr;
 }
 
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
-
 }  // namespace
 
 std::span<const SpatialMethodInfo> SpatialMethods() {

@@ -202,7 +202,7 @@ std::vector<SeamVote> SeamVotes(const Band& upper,
       const std::tuple<int, int, int> key{
           base_upper + upper.Piece(y, x) - 1,
           base_lower + lower.Piece(y, x) - 1,
-          static_cast<int>(std::nearbyint((va[x] - vb[x]) * kInvTwoPi))};
+          static_cast<int>(std::nearbyint((va[x] - vb[x]) * kInvTwoPiF))};
       if (key != last) {
         flush();
         last = key;
@@ -364,7 +364,7 @@ SpatialUnwrapResult UnwrapTiled(const cv::Mat& wrapped,
       } else if (d.labels.empty()) {
         const int p = base[b];
         const int32_t r = region[p];
-        const float shift = kTwoPi * static_cast<float>(order[p]);
+        const float shift = kTwoPiF * static_cast<float>(order[p]);
         for (int x = 0; x < cols; ++x) {
           out[x] = m[x] ? (shift != 0.0f ? v[x] + shift : v[x]) : kNaN;
           ok[x] = m[x];
@@ -380,7 +380,7 @@ SpatialUnwrapResult UnwrapTiled(const cv::Mat& wrapped,
             continue;
           }
           const int p = base[b] + pl[x] - 1;
-          out[x] = order[p] != 0 ? v[x] + kTwoPi * static_cast<float>(order[p]) : v[x];
+          out[x] = order[p] != 0 ? v[x] + kTwoPiF * static_cast<float>(order[p]) : v[x];
           ok[x] = 1;
           l[x] = region[p];
         }
