@@ -29,9 +29,12 @@ function(fringe_add_module)
                                              POSITION_INDEPENDENT_CODE ON)
   install(TARGETS ${target} EXPORT fringeTargets
           ARCHIVE DESTINATION lib LIBRARY DESTINATION lib)
-  install(DIRECTORY ${CMAKE_CURRENT_SOURCE_DIR}/ DESTINATION include/fringe/${ARG_NAME}
-          FILES_MATCHING PATTERN "*.h" PATTERN "*_test*" EXCLUDE PATTERN "*_internal.h" EXCLUDE
-          PATTERN "*_reference.h" EXCLUDE PATTERN "test_util.h" EXCLUDE)
+  # The public headers are those at the module's top level; subfolders (one file per method,
+  # e.g. phase/methods/, unwrap/spatial/) hold implementation only. Internal headers,
+  # reference paths and test utilities stay out.
+  file(GLOB headers CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*.h)
+  list(FILTER headers EXCLUDE REGEX "(_test[^/]*|_internal|_reference|/test_util)\\.h$")
+  install(FILES ${headers} DESTINATION include/fringe/${ARG_NAME})
 endfunction()
 
 # fringe_register_gtest(<ctest name> <target> <source> <timeout s>): registers a GoogleTest

@@ -9,7 +9,8 @@ add_executable(fringe
   calibrate_command.cc
   calibrate_gamma_command.cc
   calibrate_reference_plane_command.cc
-  demo_command.cc)
+  demo_command.cc
+  methods_command.cc)
 target_link_libraries(fringe PRIVATE fringe::jobs CLI11::CLI11 spdlog::spdlog)
 install(TARGETS fringe RUNTIME DESTINATION bin)
 if(FRINGE_BUILD_TESTS)

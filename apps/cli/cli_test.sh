@@ -16,7 +16,7 @@ expect_error() {  # expect_error "message substring" ARGS...
   printf '%s' "$err" | grep -qF -- "$want" || { echo "message \"$err\" lacks \"$want\""; return 1; }
 }
 
-for sub in patterns simulate reconstruct evaluate demo calibrate calibrate-reference-plane; do
+for sub in patterns simulate reconstruct evaluate demo calibrate calibrate-reference-plane methods; do
   check "help $sub" bash -c "\"$fringe\" $sub --help | grep -q Usage"
 done
 
@@ -45,6 +45,25 @@ for f in ('$work/eval.json', '$work/eval_ply.json'):
     ok = r['completeness']>0.98 and r['gross_outliers']==0 and r['rms_over_predicted']<1.2
     print(f, r['completeness'], r['gross_outliers'], r['rms_over_predicted'])
     if not ok: sys.exit(1)"
+# The method tables: every phase and spatial method listed; one taken from the table alone
+# (6-step) reconstructs a 6-step scan at the noise law.
+check "methods" python3 -c "
+import json,subprocess,sys
+t=json.loads(subprocess.run(['$fringe','methods','--json'],capture_output=True,check=True).stdout)
+names=[m['name'] for m in t['phase_methods']]
+sys.exit(0 if {'auto','least-squares','6-step','ftp-orthogonal'} <= set(names) and len(t['spatial_methods'])>=8 else 1)"
+check "simulate 6-step" "$fringe" -q simulate --scene demo --camera-width 320 --periods 1,8,64 \
+  --steps 6 --noise 1 -o "$work/sim6"
+check "reconstruct 6-step" "$fringe" -q reconstruct "$work/sim6/scan.json" -o "$work/six.ply" \
+  --xyz-map "$work/six.tiff" --phase-method 6-step --report "$work/six.json"
+check "6-step method" grep -q '"6-step' "$work/six.json"
+check "evaluate 6-step" "$fringe" -q evaluate "$work/six.tiff" --truth "$work/sim6/truth" \
+  --report "$work/eval6.json"
+check "6-step figures" python3 -c "
+import json,sys
+r=json.load(open('$work/eval6.json'))
+print('6-step', r['completeness'], r['gross_outliers'], r['rms_over_predicted'])
+sys.exit(0 if r['completeness']>0.98 and r['gross_outliers']==0 and r['rms_over_predicted']<1.2 else 1)"
 check "ascii ply" "$fringe" -q reconstruct "$work/sim/scan.json" -o "$work/ascii.ply" --ascii
 check "ascii header" bash -c "head -c 100 \"$work/ascii.ply\" | grep -q 'format ascii 1.0'"
 

@@ -38,6 +38,7 @@ std::unique_ptr<Command> MakeCalibrateCommand();
 std::unique_ptr<Command> MakeCalibrateGammaCommand();
 std::unique_ptr<Command> MakeCalibrateReferencePlaneCommand();
 std::unique_ptr<Command> MakeDemoCommand();
+std::unique_ptr<Command> MakeMethodsCommand();
 
 /// The command table, in help order.
 std::vector<std::unique_ptr<Command>> MakeCommands();

@@ -13,6 +13,7 @@ std::vector<std::unique_ptr<Command>> MakeCommands() {
   commands.push_back(MakeCalibrateGammaCommand());
   commands.push_back(MakeCalibrateReferencePlaneCommand());
   commands.push_back(MakeDemoCommand());
+  commands.push_back(MakeMethodsCommand());
   return commands;
 }
 

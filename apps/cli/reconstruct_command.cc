@@ -27,9 +27,10 @@ std::vector<std::string> PhaseMethodNames() {
   return names;
 }
 
+// The spatial unwrapping methods of their method table.
 std::vector<std::string> SpatialMethodNames() {
   std::vector<std::string> names;
-  for (SpatialMethod method : AllSpatialMethods()) names.emplace_back(ToString(method));
+  for (const SpatialMethodInfo& method : SpatialMethods()) names.emplace_back(method.name);
   return names;
 }
 
