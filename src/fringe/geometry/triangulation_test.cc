@@ -3,6 +3,7 @@
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 #include "fringe/core/test_util.h"
+#include "fringe/geometry/triangulation_test_util.h"
 
 #include <Eigen/Geometry>
 
@@ -16,6 +17,15 @@
 namespace fringe {
 namespace {
 
+using testing::CameraRays;
+using testing::Downscaled;
+using testing::E;
+using testing::Plane;
+using testing::RotationAbout;
+using testing::Scene;
+using testing::Sphere;
+using testing::SyntheticColumnCalibration;
+
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
 
@@ -26,31 +36,6 @@ constexpr double kExactnessPx = 1e-4;
 // times 1/sin(parallax) <= 10 here): 1e-7 + 1e-7, rounded up to 3e-7.
 constexpr double kRelativeRounding = 3e-7;
 
-Eigen::Matrix3d RotationAbout(const Eigen::Vector3d& axis, double degrees) {
-  return Eigen::AngleAxisd(degrees * M_PI / 180.0, axis.normalized()).toRotationMatrix();
-}
-
-// The synthetic scanner: camera 1280×1024, f = 1400, strong barrel distortion with tangential
-// terms and k3; projector 1280×800, f = 1600, pincushion with tangential terms and k3, 150 mm to
-// the right of the camera (3 mm down, 5 mm back) and turned 15° about y towards the camera
-// axis, which it crosses at 560 mm.
-Calibration SyntheticColumnCalibration() {
-  Calibration c;
-  c.camera.width = 1280;
-  c.camera.height = 1024;
-  c.camera.K << 1400.0, 0.0, 641.3, 0.0, 1400.5, 509.8, 0.0, 0.0, 1.0;
-  c.camera.dist = {-0.28, 0.14, 1.2e-3, -9e-4, -0.05};
-  c.projector.width = 1280;
-  c.projector.height = 800;
-  c.projector.K << 1600.0, 0.0, 637.2, 0.0, 1601.0, 402.5, 0.0, 0.0, 1.0;
-  c.projector.dist = {0.16, -0.32, -1.1e-3, 8e-4, 0.45};
-  const Eigen::Matrix3d cam_from_proj = RotationAbout(Eigen::Vector3d::UnitY(), -15.0);
-  const Eigen::Vector3d centre(150.0, 3.0, -5.0);
-  c.R = cam_from_proj.transpose();
-  c.T = -c.R * centre;
-  return c;
-}
-
 // Row coding needs a vertical baseline: the projector 150 mm below the camera, turned 15°
 // about x towards the camera axis.
 Calibration SyntheticRowCalibration() {
@@ -59,17 +44,6 @@ Calibration SyntheticRowCalibration() {
   const Eigen::Vector3d centre(4.0, 150.0, -5.0);
   c.R = cam_from_proj.transpose();
   c.T = -c.R * centre;
-  return c;
-}
-
-// The same scanner with a camera of 1/factor the resolution (faster tests).
-Calibration Downscaled(Calibration c, int factor) {
-  c.camera.width /= factor;
-  c.camera.height /= factor;
-  for (int col = 0; col < 3; ++col) c.camera.K(0, col) /= factor;
-  for (int col = 0; col < 3; ++col) c.camera.K(1, col) /= factor;
-  c.camera.K(0, 2) += 0.5 / factor - 0.5;  // pixel centres at integers
-  c.camera.K(1, 2) += 0.5 / factor - 0.5;
   return c;
 }
 
@@ -101,38 +75,6 @@ Calibration RealCalibration() {
   c.T << -108.18012009065924, -5.156730311323322, -15.731733622707548;
   return c;
 }
-
-// A surface as the depth z at which the camera ray (x, y, 1) meets it (NaN: missed).
-using Scene = std::function<double(const Eigen::Vector3d& ray)>;
-
-Scene Plane(const Eigen::Vector3d& normal, const Eigen::Vector3d& through) {
-  const Eigen::Vector3d n = normal.normalized();
-  return [n, d = n.dot(through)](const Eigen::Vector3d& ray) { return d / n.dot(ray); };
-}
-
-Scene Sphere(const Eigen::Vector3d& centre, double radius) {
-  return [centre, radius](const Eigen::Vector3d& ray) {
-    const double a = ray.squaredNorm(), b = ray.dot(centre);
-    const double disc = b * b - a * (centre.squaredNorm() - radius * radius);
-    return disc >= 0 ? (b - std::sqrt(disc)) / a : kNaN;
-  };
-}
-
-// Exact camera rays of every pixel (by PinholeModel, checked against OpenCV in camera_test).
-cv::Mat_<cv::Vec3d> CameraRays(const PinholeModel& camera) {
-  cv::Mat_<cv::Vec3d> rays(camera.height, camera.width);
-  ParallelForRows(camera.height, [&](int y0, int y1) {
-    for (int y = y0; y < y1; ++y)
-      for (int x = 0; x < camera.width; ++x) {
-        const Eigen::Vector3d r = camera.Ray({double(x), double(y)});
-        rays(y, x) = cv::Vec3d(r(0), r(1), r(2));
-      }
-  });
-  return rays;
-}
-
-Eigen::Vector3d E(const cv::Vec3d& v) { return {v[0], v[1], v[2]}; }
-Eigen::Vector3d E(const cv::Vec3f& v) { return {v[0], v[1], v[2]}; }
 
 // What each camera pixel sees of a scene: the true point and its projector coordinate,
 // exact (double) and as the float input of Triangulate (NaN where off the projector).
