@@ -6,6 +6,7 @@
 //   geometry_benchmark --benchmark_counters_tabular=true
 #include "fringe/core/parallel.h"
 #include "fringe/geometry/distortion.h"
+#include "fringe/geometry/normals.h"
 #include "fringe/geometry/triangulation.h"
 #include "fringe/io/calibration_io.h"
 
