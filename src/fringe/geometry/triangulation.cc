@@ -3,11 +3,12 @@
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
 #include "fringe/geometry/distortion.h"
+#include "fringe/geometry/epipolar_domain_internal.h"
+#include "fringe/geometry/triangulation_kernels_internal.h"
 
 #include <Eigen/Dense>
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <limits>
 #include <sstream>
@@ -16,19 +17,26 @@
 namespace fringe {
 namespace {
 
+using triangulation_internal::EpipolarCurve;
+using triangulation_internal::EpipolarLine;
+using triangulation_internal::FastDepthDispatch;
+using triangulation_internal::FindDomain;
+using triangulation_internal::FindUnfoldedBox;
+using triangulation_internal::ImageBounds;
+using triangulation_internal::KernelFor;
+using triangulation_internal::ModelOf;
+using triangulation_internal::RowArgs;
+using triangulation_internal::RowKernelFn;
+using triangulation_internal::SolveBracketed;
+using triangulation_internal::SolveConstants;
+using triangulation_internal::StepModel;
+using triangulation_internal::UnfoldedBox;
+
 constexpr double kNaN = std::numeric_limits<double>::quiet_NaN();
 constexpr double kInf = std::numeric_limits<double>::infinity();
 constexpr float kNaNf = std::numeric_limits<float>::quiet_NaN();
-/// Samples along each pixel's epipolar curve that locate the usable part of it.
-constexpr int kDomainSamples = 16;
 /// Run-time Newton solutions stop at this |u_d(t) - u| (projector px).
 constexpr double kNewtonTolerancePx = 1e-9;
-constexpr int kNewtonMaxIterations = 60;
-/// How far (projector px) an epipolar curve may bow beyond the chord between two domain
-/// samples (1/15 of its length apart): bounds the search for corners clipped between samples.
-constexpr double kCornerSlackPx = 2.0;
-/// Slack of the projector image bounds when locating a pixel's domain (projector px).
-constexpr double kBoundSlackPx = 1e-6;
 /// Points closer than this to the projector's plane z = 0 (mm) are treated as behind it.
 constexpr double kMinProjectorDepthMm = 1e-6;
 /// Number of leading planes of the table before the coefficients.
@@ -44,512 +52,6 @@ std::string Str(const T& value) {
   std::ostringstream s;
   s << value;
   return s.str();
-}
-
-/// The projector's distorted coordinate along one camera pixel's epipolar line, as a function
-/// of t, the projector's undistorted normalized coordinate along the encoded axis (x for
-/// columns, y for rows); the other normalized coordinate is alpha + beta·t.
-class EpipolarCurve {
- public:
-  struct Sample {
-    double f;      ///< encoded distorted pixel coordinate (u_d for columns, v_d for rows).
-    double g;      ///< the other distorted pixel coordinate.
-    double df_dt;  ///< d f / d t, projector px per normalized unit.
-    double dg_dt;
-    double det;  ///< det of the distortion Jacobian (> 0 on the unfolded branch).
-  };
-
-  EpipolarCurve(const internal::Distortion& distortion,
-                const PinholeModel& projector,
-                bool column,
-                double alpha,
-                double beta)
-      : distortion_(distortion),
-        fx_(projector.K(0, 0)),
-        fy_(projector.K(1, 1)),
-        skew_(projector.K(0, 1)),
-        cx_(projector.K(0, 2)),
-        cy_(projector.K(1, 2)),
-        column_(column),
-        alpha_(alpha),
-        beta_(beta) {}
-
-  Sample Eval(double t) const {
-    const double w = alpha_ + beta_ * t;
-    Eigen::Matrix2d j;
-    const Eigen::Vector2d d = column_ ? distortion_.Apply(t, w, &j) : distortion_.Apply(w, t, &j);
-    const double u = fx_ * d(0) + skew_ * d(1) + cx_;
-    const double v = fy_ * d(1) + cy_;
-    // d(xd, yd)/dt along the line.
-    const double dxd = column_ ? j(0, 0) + beta_ * j(0, 1) : beta_ * j(0, 0) + j(0, 1);
-    const double dyd = column_ ? j(1, 0) + beta_ * j(1, 1) : beta_ * j(1, 0) + j(1, 1);
-    const double du = fx_ * dxd + skew_ * dyd;
-    const double dv = fy_ * dyd;
-    const double det = j.determinant();
-    return column_ ? Sample{u, v, du, dv, det} : Sample{v, u, dv, du, det};
-  }
-
-  double F(double t) const {
-    const double w = alpha_ + beta_ * t;
-    const Eigen::Vector2d d = column_ ? distortion_.Apply(t, w) : distortion_.Apply(w, t);
-    return column_ ? fx_ * d(0) + skew_ * d(1) + cx_ : fy_ * d(1) + cy_;
-  }
-
- private:
-  const internal::Distortion& distortion_;
-  double fx_, fy_, skew_, cx_, cy_;
-  bool column_;
-  double alpha_, beta_;
-};
-
-/// Solves h(t) = 0 for h = (f or g)(t) - target on [a, b] where h(a), h(b) have opposite
-/// signs: Newton steps that stay inside the bracket, bisection otherwise.
-template <typename H>
-double SolveBracketed(const H& h, double a, double b, double tolerance) {
-  double ha = h(a).first;
-  double t = 0.5 * (a + b);
-  for (int iteration = 0; iteration < kNewtonMaxIterations; ++iteration) {
-    const auto [value, slope] = h(t);
-    if (std::abs(value) <= tolerance) return t;
-    if ((value < 0) == (ha < 0)) {
-      a = t;
-      ha = value;
-    } else {
-      b = t;
-    }
-    double next = t - value / slope;
-    if (!(next > std::min(a, b) && next < std::max(a, b))) next = 0.5 * (a + b);
-    if (next == t || a == b) return t;
-    t = next;
-  }
-  return t;
-}
-
-enum class StepModel { kNone, kBrown, kFull };
-
-/// Constants of the per-pixel solve, shared by the precomputation checks and the per-frame
-/// kernels so both compute exactly the same thing. Coordinates are ordered (c, o, z): c the
-/// encoded axis (x for columns, y for rows), o the other one.
-struct SolveConstants {
-  bool column;
-  double c_p, inv_f_p;          // t_linear = (u - c_p)·inv_f_p
-  double fx, fy, skew, cx, cy;  // projector intrinsics
-  double k1, k2, k3, p1, p2;    // projector distortion when it is Brown (<= 5 terms)
-  const internal::Distortion* distortion;
-  double rc[3], ro[3], rz[3];  // rows c, o, z of R
-  double tc, to, tz;           // T in (c, o, z)
-  double min_depth, max_depth;
-  double is_col, is_row;  // 1/0 for columns, 0/1 for rows
-  double gx, gy, g0;      // encoded pixel coordinate = gx·xd + gy·yd + g0
-
-  SolveConstants(const Calibration& calibration,
-                 bool is_column,
-                 const internal::Distortion& dist,
-                 const TriangulatorOptions& options)
-      : column(is_column), distortion(&dist) {
-    const PinholeModel& proj = calibration.projector;
-    fx = proj.K(0, 0), fy = proj.K(1, 1), skew = proj.K(0, 1), cx = proj.K(0, 2), cy = proj.K(1, 2);
-    c_p = column ? cx : cy;
-    inv_f_p = 1.0 / (column ? fx : fy);
-    const auto term = [&](size_t i) { return i < proj.dist.size() ? proj.dist[i] : 0.0; };
-    k1 = term(0), k2 = term(1), p1 = term(2), p2 = term(3), k3 = term(4);
-    const int ci = column ? 0 : 1, oi = 1 - ci;
-    for (int j = 0; j < 3; ++j) {
-      rc[j] = calibration.R(ci, j);
-      ro[j] = calibration.R(oi, j);
-      rz[j] = calibration.R(2, j);
-    }
-    tc = calibration.T(ci), to = calibration.T(oi), tz = calibration.T(2);
-    min_depth = options.min_depth_mm;
-    max_depth = options.max_depth_mm;
-    is_col = column ? 1.0 : 0.0;
-    is_row = 1.0 - is_col;
-    gx = column ? fx : 0.0;
-    gy = column ? skew : fy;
-    g0 = column ? cx : cy;
-  }
-};
-
-/// The distortion model class of a projector: Brown (k1 k2 p1 p2 k3) gets a dedicated
-/// branch-free step, anything richer the general one.
-StepModel ModelOf(const PinholeModel& projector) {
-  for (size_t i = 5; i < projector.dist.size(); ++i) {
-    if (projector.dist[i] != 0.0) return StepModel::kFull;
-  }
-  return StepModel::kBrown;
-}
-
-/// The epipolar line of the camera ray with a = R·r in the projector's normalized plane,
-/// o = alpha + beta·c: the line T × a through the epipole T and the vanishing point a.
-inline void EpipolarLine(
-    const SolveConstants& k, double ac, double ao, double az, double* alpha, double* beta) {
-  const double lc = k.to * az - k.tz * ao;
-  const double lo = k.tz * ac - k.tc * az;
-  const double l2 = k.tc * ao - k.to * ac;
-  const double inv = -1.0 / lo;
-  *alpha = l2 * inv;
-  *beta = lc * inv;
-}
-
-/// The residual e = f(t) - u and slope f'(t) of the full projector model along the line at
-/// t (one Newton step is t - e/f'). Written without selects on `column` (blends with the 0/1
-/// constants of SolveConstants) so that the row kernels vectorise.
-template <StepModel kModel>
-inline void Residual(const SolveConstants& k,
-                     double t,
-                     double u,
-                     double alpha,
-                     double beta,
-                     double* e,
-                     double* slope) {
-  // (x, y) = column ? (t, alpha + beta·t) : (alpha + beta·t, t); (xp, yp) = d(x, y)/dt.
-  const double xp = k.is_col + k.is_row * beta, yp = k.is_col * beta + k.is_row;
-  const double x = k.is_row * alpha + xp * t, y = k.is_col * alpha + yp * t;
-  double xd, yd, dxd, dyd;
-  if constexpr (kModel == StepModel::kBrown) {
-    const double r2 = x * x + y * y;
-    const double g = 1.0 + r2 * (k.k1 + r2 * (k.k2 + r2 * k.k3));
-    const double gp = k.k1 + r2 * (2.0 * k.k2 + 3.0 * k.k3 * r2);
-    const double dr2 = 2.0 * (x * xp + y * yp);
-    const double xy = x * y, dxy = xp * y + x * yp;
-    xd = x * g + 2.0 * k.p1 * xy + k.p2 * (r2 + 2.0 * x * x);
-    yd = y * g + k.p1 * (r2 + 2.0 * y * y) + 2.0 * k.p2 * xy;
-    dxd = xp * g + x * gp * dr2 + 2.0 * k.p1 * dxy + k.p2 * (dr2 + 4.0 * x * xp);
-    dyd = yp * g + y * gp * dr2 + k.p1 * (dr2 + 4.0 * y * yp) + 2.0 * k.p2 * dxy;
-  } else {
-    Eigen::Matrix2d j;
-    const Eigen::Vector2d d = k.distortion->Apply(x, y, &j);
-    xd = d(0), yd = d(1);
-    dxd = j(0, 0) * xp + j(0, 1) * yp;
-    dyd = j(1, 0) * xp + j(1, 1) * yp;
-  }
-  // f = gx·xd + gy·yd + g0: the column fx·xd + skew·yd + cx or the row fy·yd + cy.
-  *e = k.gx * xd + k.gy * yd + k.g0 - u;
-  *slope = k.gx * dxd + k.gy * dyd;
-}
-
-/// Depth z of the fast path from the polynomial value `poly` at u and a = R·r: the guess
-/// t0 = (u - c_p)/f_p + poly, optionally refined by one Newton step t = t0 - e/f', and
-/// z = (T_c - t·T_z) / (t·a_z - a_c), the step folded into that one division.
-template <StepModel kModel>
-inline double FastDepth(
-    const SolveConstants& k, double u, double poly, double ac, double ao, double az) {
-  const double t0 = (u - k.c_p) * k.inv_f_p + poly;
-  const double num = k.tc - t0 * k.tz, den = t0 * az - ac;
-  if constexpr (kModel == StepModel::kNone) {
-    return num / den;
-  } else {
-    double alpha, beta, e, slope;
-    EpipolarLine(k, ac, ao, az, &alpha, &beta);
-    Residual<kModel>(k, t0, u, alpha, beta, &e, &slope);
-    return (num * slope + e * k.tz) / (den * slope - e * az);
-  }
-}
-
-/// FastDepth with the model chosen at run time (precomputation checks).
-double FastDepthDispatch(StepModel model,
-                         const SolveConstants& k,
-                         double u,
-                         double poly,
-                         double ac,
-                         double ao,
-                         double az) {
-  switch (model) {
-    case StepModel::kNone:
-      return FastDepth<StepModel::kNone>(k, u, poly, ac, ao, az);
-    case StepModel::kBrown:
-      return FastDepth<StepModel::kBrown>(k, u, poly, ac, ao, az);
-    default:
-      return FastDepth<StepModel::kFull>(k, u, poly, ac, ao, az);
-  }
-}
-
-/// Pointers and constants of one row of the per-frame kernel.
-struct RowArgs {
-  const float* in;
-  const uint8_t* valid_in;  // null: all valid
-  const float* ray_x;
-  const float* ray_y;
-  const float* mid;
-  const float* inv_half;
-  const float* coeff[16];
-  float* out;          // 3 floats per pixel
-  uint8_t* valid_out;  // may be null
-  int width;
-  double ray_x0, ray_dx, ray_y_linear;  // ray = (x·ray_dx + ray_x0, ray_y_linear) + table
-};
-
-/// c[kDegree][x]·s^kDegree + ... + c[0][x] by Horner's rule, unrolled at compile time.
-template <int kDegree, int... I>
-inline double HornerImpl(const float* const* c, int x, double s, std::integer_sequence<int, I...>) {
-  double p = c[kDegree][x];
-  ((p = p * s + static_cast<double>(c[kDegree - 1 - I][x])), ...);
-  return p;
-}
-template <int kDegree>
-inline double Horner(const float* const* c, int x, double s) {
-  return HornerImpl<kDegree>(c, x, s, std::make_integer_sequence<int, kDegree>{});
-}
-
-/// Pixels per chunk of the per-frame kernels (stack buffers).
-constexpr int kChunkPixels = 256;
-
-/// Per-frame fast path over pixels [begin, end) of one row: s = (u - m)·h,
-/// t = (u - c_p)/f_p + P(s) [+ Newton step], z = (T_c - t·T_z)/(t·a_z - a_c) with a = R·r,
-/// xyz = z·r. Branch-free, and the outputs are restrict so that it vectorises without
-/// run-time alias checks (GCC allows only 10).
-template <int kDegree, StepModel kModel>
-void ChunkKernel(const SolveConstants& k,
-                 const RowArgs& a,
-                 const float* __restrict coord,  // coordinates of [begin, end)
-                 int begin,
-                 int end,
-                 float* __restrict out,         // xyz of [begin, end)
-                 uint8_t* __restrict ok_out) {  // validity of [begin, end)
-  const float* c[kDegree + 1];
-  for (int i = 0; i <= kDegree; ++i) c[i] = a.coeff[i] + begin;
-  const float* const ray_x = a.ray_x + begin;
-  const float* const ray_y = a.ray_y + begin;
-  const float* const mid = a.mid + begin;
-  const float* const inv_half = a.inv_half + begin;
-  const double ray_dx = a.ray_dx, ray_x0 = a.ray_x0 + begin * a.ray_dx;
-  const double ray_y_linear = a.ray_y_linear;
-  const int n = end - begin;
-  // Two passes (the polynomial, then the rest): one loop with all streams does not vectorise
-  // for high degrees.
-  double poly[kChunkPixels], s_abs[kChunkPixels];
-  for (int i = 0; i < n; ++i) {
-    const double s = (static_cast<double>(coord[i]) - static_cast<double>(mid[i])) *
-                     static_cast<double>(inv_half[i]);
-    poly[i] = Horner<kDegree>(c, i, s);
-    s_abs[i] = std::abs(s);
-  }
-  for (int i = 0; i < n; ++i) {
-    const double u = coord[i];
-    const double p = poly[i];
-    const double rx = i * ray_dx + ray_x0 + static_cast<double>(ray_x[i]);
-    const double ry = ray_y_linear + static_cast<double>(ray_y[i]);
-    const double ac = k.rc[0] * rx + k.rc[1] * ry + k.rc[2];
-    const double ao = k.ro[0] * rx + k.ro[1] * ry + k.ro[2];
-    const double az = k.rz[0] * rx + k.rz[1] * ry + k.rz[2];
-    const double z = FastDepth<kModel>(k, u, p, ac, ao, az);
-    const bool ok = (s_abs[i] <= 1.0) & (z >= k.min_depth) & (z <= k.max_depth);
-    const double zz = z + (ok ? 0.0 : kNaN);  // (a select of constants vectorises)
-    out[3 * i + 0] = static_cast<float>(zz * rx);
-    out[3 * i + 1] = static_cast<float>(zz * ry);
-    out[3 * i + 2] = static_cast<float>(zz);
-    ok_out[i] = ok;
-  }
-}
-
-/// One row in chunks: the input mask becomes NaN coordinates first (byte and double lanes in
-/// one loop keep GCC from vectorising), the validity goes through a stack buffer.
-template <int kDegree, StepModel kModel>
-void RowKernel(const SolveConstants& constants, const RowArgs& a) {
-  constexpr int kChunk = kChunkPixels;
-  const SolveConstants k = constants;  // a local copy: no aliasing with the output rows
-  uint8_t ok_buffer[kChunk];
-  float masked[kChunk];
-  for (int begin = 0; begin < a.width; begin += kChunk) {
-    const int end = std::min(a.width, begin + kChunk);
-    const float* coord = a.in + begin;
-    if (a.valid_in != nullptr) {
-      for (int x = begin; x < end; ++x) {
-        masked[x - begin] = a.in[x] + (a.valid_in[x] != 0 ? 0.0f : kNaNf);
-      }
-      coord = masked;
-    }
-    ChunkKernel<kDegree, kModel>(k, a, coord, begin, end, a.out + 3 * begin, ok_buffer);
-    if (a.valid_out != nullptr) {
-      std::copy(ok_buffer, ok_buffer + (end - begin), a.valid_out + begin);
-    }
-  }
-}
-
-using RowKernelFn = void (*)(const SolveConstants&, const RowArgs&);
-
-template <int kDegree>
-RowKernelFn PickKernel(StepModel model) {
-  switch (model) {
-    case StepModel::kNone:
-      return &RowKernel<kDegree, StepModel::kNone>;
-    case StepModel::kBrown:
-      return &RowKernel<kDegree, StepModel::kBrown>;
-    default:
-      return &RowKernel<kDegree, StepModel::kFull>;
-  }
-}
-
-RowKernelFn KernelFor(int degree, StepModel model) {
-  switch (degree) {
-    case 3:
-      return PickKernel<3>(model);
-    case 4:
-      return PickKernel<4>(model);
-    case 5:
-      return PickKernel<5>(model);
-    case 6:
-      return PickKernel<6>(model);
-    case 7:
-      return PickKernel<7>(model);
-    case 8:
-      return PickKernel<8>(model);
-    case 9:
-      return PickKernel<9>(model);
-    case 10:
-      return PickKernel<10>(model);
-    case 11:
-      return PickKernel<11>(model);
-    case 12:
-      return PickKernel<12>(model);
-    case 13:
-      return PickKernel<13>(model);
-    case 14:
-      return PickKernel<14>(model);
-    default:
-      return PickKernel<15>(model);
-  }
-}
-
-/// The projector image, in the encoded coordinate f and the other one g (projector px).
-struct ImageBounds {
-  double f_lo, f_hi, g_lo, g_hi;
-};
-
-/// The usable part [d_a, d_b] of an epipolar curve over t in [t_a, t_b]: the longest run
-/// inside the projector image where f increases and the distortion is unfolded. Sampled at
-/// kDomainSamples points; the ends are solved exactly where the curve leaves the image
-/// (bisected where it folds), and a curve that only clips a corner between two samples is
-/// found by maximising its distance inside there. False when there is no such part.
-bool FindDomain(const EpipolarCurve& curve,
-                const ImageBounds& b,
-                double t_a,
-                double t_b,
-                double* d_a,
-                double* d_b) {
-  using Sample = EpipolarCurve::Sample;
-  // (The bounds allow kBoundSlackPx so that a bound solved to 1e-10 px counts as in.)
-  auto good = [&](const Sample& s) {
-    return s.f >= b.f_lo - kBoundSlackPx && s.f <= b.f_hi + kBoundSlackPx &&
-           s.g >= b.g_lo - kBoundSlackPx && s.g <= b.g_hi + kBoundSlackPx && s.df_dt > 0 &&
-           s.det > 0;
-  };
-  // Distance (projector px) inside the image; negative outside.
-  auto inside = [&](const Sample& s) {
-    return std::min(std::min(s.f - b.f_lo, b.f_hi - s.f), std::min(s.g - b.g_lo, b.g_hi - s.g));
-  };
-  std::array<Sample, kDomainSamples> samples;
-  std::array<double, kDomainSamples> sample_t;
-  for (int i = 0; i < kDomainSamples; ++i) {
-    sample_t[i] = t_a + (t_b - t_a) * i / (kDomainSamples - 1);
-    samples[i] = curve.Eval(sample_t[i]);
-  }
-  int best_begin = 0, best_len = 0;
-  for (int i = 0; i < kDomainSamples;) {
-    if (!good(samples[i])) {
-      ++i;
-      continue;
-    }
-    int j = i;
-    while (j < kDomainSamples && good(samples[j])) ++j;
-    if (j - i > best_len) {
-      best_len = j - i;
-      best_begin = i;
-    }
-    i = j;
-  }
-
-  double seed_t = 0;  // a good point between samples when none of them is good
-  int seed_lo = -1;   // ... between samples seed_lo and seed_lo + 1
-  if (best_len == 0) {
-    // The curve may still clip a corner of the image between two samples. The four margins
-    // are nearly linear between samples: a clip is possible only where their positive parts
-    // (with kCornerSlackPx for the curvature) overlap. There, maximise the distance inside
-    // (golden section: unimodal over one interval).
-    for (int i = 0; i + 1 < kDomainSamples && seed_lo < 0; ++i) {
-      const Sample &s0 = samples[i], &s1 = samples[i + 1];
-      const double m0[4] = {s0.f - b.f_lo, b.f_hi - s0.f, s0.g - b.g_lo, b.g_hi - s0.g};
-      const double m1[4] = {s1.f - b.f_lo, b.f_hi - s1.f, s1.g - b.g_lo, b.g_hi - s1.g};
-      double lam_lo = 0.0, lam_hi = 1.0;  // where every margin may be positive
-      for (int m = 0; m < 4; ++m) {
-        const double a0 = m0[m] + kCornerSlackPx, a1 = m1[m] + kCornerSlackPx;
-        if (a0 < 0 && a1 < 0) {
-          lam_hi = -1.0;
-        } else if (a0 < 0) {
-          lam_lo = std::max(lam_lo, a0 / (a0 - a1));
-        } else if (a1 < 0) {
-          lam_hi = std::min(lam_hi, a0 / (a0 - a1));
-        }
-      }
-      if (!(lam_lo <= lam_hi) || !(s0.det > 0 && s1.det > 0)) continue;
-      double lo_t = sample_t[i], hi_t = sample_t[i + 1];
-      constexpr double kGolden = 0.6180339887498949;
-      for (int iteration = 0; iteration < 40; ++iteration) {
-        const double t1 = hi_t - kGolden * (hi_t - lo_t), t2 = lo_t + kGolden * (hi_t - lo_t);
-        if (inside(curve.Eval(t1)) < inside(curve.Eval(t2))) {
-          lo_t = t1;
-        } else {
-          hi_t = t2;
-        }
-      }
-      seed_t = 0.5 * (lo_t + hi_t);
-      if (good(curve.Eval(seed_t))) seed_lo = i;
-    }
-    if (seed_lo < 0) return false;
-  }
-
-  // The end between the good point tg and the bad sample bad_i.
-  auto refine = [&](double tg, int bad_i) {
-    const double tb = sample_t[bad_i];
-    const Sample& sb = samples[bad_i];
-    const bool f_out = sb.f < b.f_lo || sb.f > b.f_hi;
-    const bool g_out = sb.g < b.g_lo || sb.g > b.g_hi;
-    if (sb.df_dt > 0 && sb.det > 0 && (f_out || g_out)) {
-      // Image bounds are crossed: solve for each exactly (Newton in the bracket) and keep the
-      // first crossing from the good side.
-      double best = tb;
-      bool found = false;
-      for (const bool use_f : {true, false}) {
-        if (use_f ? !f_out : !g_out) continue;
-        const double value = use_f ? sb.f : sb.g;
-        const double bound =
-            use_f ? (value < b.f_lo ? b.f_lo : b.f_hi) : (value < b.g_lo ? b.g_lo : b.g_hi);
-        auto h = [&](double t) {
-          const Sample sm = curve.Eval(t);
-          return use_f ? std::make_pair(sm.f - bound, sm.df_dt)
-                       : std::make_pair(sm.g - bound, sm.dg_dt);
-        };
-        const double t = SolveBracketed(h, tg, tb, 1e-10);
-        if (std::abs(t - tg) <= std::abs(best - tg) && good(curve.Eval(t))) {
-          best = t;
-          found = true;
-        }
-      }
-      if (found) return best;
-    }
-    // Otherwise (a fold, or the exit did not solve) bisect on the predicate, keeping the good
-    // side.
-    double lo_t = tg, hi_t = tb;
-    for (int i = 0; i < 50; ++i) {
-      const double mid = 0.5 * (lo_t + hi_t);
-      if (good(curve.Eval(mid))) {
-        lo_t = mid;
-      } else {
-        hi_t = mid;
-      }
-    }
-    return lo_t;
-  };
-  if (seed_lo >= 0) {
-    *d_a = refine(seed_t, seed_lo);  // bad samples on both sides of the seed
-    *d_b = refine(seed_t, seed_lo + 1);
-  } else {
-    *d_a = sample_t[best_begin];
-    *d_b = sample_t[best_begin + best_len - 1];
-    if (best_begin > 0) *d_a = refine(*d_a, best_begin - 1);
-    if (best_begin + best_len < kDomainSamples) *d_b = refine(*d_b, best_begin + best_len);
-  }
-  return *d_a < *d_b;
 }
 
 }  // namespace
@@ -602,50 +104,8 @@ void Triangulator::Precompute() {
   const double g_size = column ? proj.height : proj.width;
   const ImageBounds bounds{-0.5, f_size - 0.5, -0.5, g_size - 0.5};
 
-  // The unfolded region of the projector distortion: the bounding box of the undistorted
-  // image border (walking in from the border where the inverse does not exist), with a margin.
-  Eigen::Vector2d box_lo(std::numeric_limits<double>::infinity(),
-                         std::numeric_limits<double>::infinity());
-  Eigen::Vector2d box_hi = -box_lo;
-  {
-    const double pyd = (proj.height * 0.5 - proj.K(1, 2)) / proj.K(1, 1);
-    const double pxd = (proj.width * 0.5 - proj.K(0, 2) - proj.K(0, 1) * pyd) / proj.K(0, 0);
-    const Eigen::Vector2d centre_d(pxd, pyd);
-    auto normalized = [&](double u, double v) {
-      const double yd = (v - proj.K(1, 2)) / proj.K(1, 1);
-      return Eigen::Vector2d((u - proj.K(0, 2) - proj.K(0, 1) * yd) / proj.K(0, 0), yd);
-    };
-    auto add = [&](const Eigen::Vector2d& d) {
-      Eigen::Vector2d p = proj_dist.Invert(d);
-      if (!p.allFinite()) {
-        // Bisect along the segment from the centre for the last invertible point.
-        double lo = 0.0, hi = 1.0;
-        for (int i = 0; i < 40; ++i) {
-          const double mid = 0.5 * (lo + hi);
-          if (proj_dist.Invert(centre_d + mid * (d - centre_d)).allFinite())
-            lo = mid;
-          else
-            hi = mid;
-        }
-        p = proj_dist.Invert(centre_d + lo * (d - centre_d));
-        if (!p.allFinite()) return;
-      }
-      box_lo = box_lo.cwiseMin(p);
-      box_hi = box_hi.cwiseMax(p);
-    };
-    const int steps = 256;
-    for (int i = 0; i <= steps; ++i) {
-      const double a = static_cast<double>(i) / steps;
-      const double u = -0.5 + a * proj.width, v = -0.5 + a * proj.height;
-      add(normalized(u, -0.5));
-      add(normalized(u, proj.height - 0.5));
-      add(normalized(-0.5, v));
-      add(normalized(proj.width - 0.5, v));
-    }
-    const Eigen::Vector2d margin = 0.02 * (box_hi - box_lo);
-    box_lo -= margin;
-    box_hi += margin;
-  }
+  // The unfolded region of the projector distortion, which bounds every pixel's domain.
+  const UnfoldedBox box = FindUnfoldedBox(proj, proj_dist);
 
   const size_t plane_size = static_cast<size_t>(width_) * height_;
   table_.assign(plane_size * planes_, kNaNf);
@@ -719,14 +179,14 @@ void Triangulator::Precompute() {
         double alpha, beta;
         EpipolarLine(k, ac, ao, az, &alpha, &beta);
         // 3. Clip to the unfolded box.
-        t_a = std::max(t_a, box_lo(ci));
-        t_b = std::min(t_b, box_hi(ci));
+        t_a = std::max(t_a, box.lo(ci));
+        t_b = std::min(t_b, box.hi(ci));
         if (beta != 0.0) {
-          double w0 = (box_lo(oi) - alpha) / beta, w1 = (box_hi(oi) - alpha) / beta;
+          double w0 = (box.lo(oi) - alpha) / beta, w1 = (box.hi(oi) - alpha) / beta;
           if (w0 > w1) std::swap(w0, w1);
           t_a = std::max(t_a, w0);
           t_b = std::min(t_b, w1);
-        } else if (alpha < box_lo(oi) || alpha > box_hi(oi)) {
+        } else if (alpha < box.lo(oi) || alpha > box.hi(oi)) {
           t_b = t_a - 1;
         }
         if (!(t_a < t_b)) {
