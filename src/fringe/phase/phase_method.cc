@@ -20,6 +20,26 @@ using phase_internal::SaturationLevel;
 
 constexpr double kPi = std::numbers::pi;
 
+}  // namespace
+
+// The rows, each defined in its method's file under methods/.
+namespace phase_internal {
+extern const PhaseMethodInfo kLeastSquaresMethod;   // least_squares.cc
+extern const PhaseMethodInfo kThreeStepMethod;      // closed_form.cc
+extern const PhaseMethodInfo kFourStepMethod;       // closed_form.cc
+extern const PhaseMethodInfo kHariharan5Method;     // closed_form.cc
+extern const PhaseMethodInfo kSixStepMethod;        // closed_form.cc
+extern const PhaseMethodInfo kSevenStepMethod;      // closed_form.cc
+extern const PhaseMethodInfo kCarreMethod;          // carre.cc
+extern const PhaseMethodInfo kAiaMethod;            // aia.cc
+extern const PhaseMethodInfo kRatio3Method;         // ratio3.cc
+extern const PhaseMethodInfo kTwoPlusOneMethod;     // two_plus_one.cc
+extern const PhaseMethodInfo kFtpMethod;            // ftp.cc
+extern const PhaseMethodInfo kFtpOrthogonalMethod;  // ftp.cc
+}  // namespace phase_internal
+
+namespace {
+
 const PhaseMethodInfo kAutoMethod = {
     .method = PhaseMethod::kAuto,
     .name = "auto",

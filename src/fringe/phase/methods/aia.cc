@@ -32,7 +32,7 @@ void RetrieveAia(std::span<const cv::Mat> frames,
 
 namespace phase_internal {
 
-const PhaseMethodInfo kAiaMethod = {
+extern const PhaseMethodInfo kAiaMethod = {
     .method = PhaseMethod::kAia,
     .name = "aia",
     .summary = "N >= 3 frames at unknown arbitrary shifts, estimated iteratively",

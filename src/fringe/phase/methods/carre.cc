@@ -26,7 +26,7 @@ void RetrieveCarre(std::span<const cv::Mat> frames,
 
 namespace phase_internal {
 
-const PhaseMethodInfo kCarreMethod = {
+extern const PhaseMethodInfo kCarreMethod = {
     .method = PhaseMethod::kCarre,
     .name = "carre",
     .summary = "4 frames, an equal unknown step in (0°, 180°), estimated",

@@ -204,7 +204,7 @@ constexpr const char* kClosedFormOptions = "closed_form_tolerance_rad";
 
 namespace phase_internal {
 
-const PhaseMethodInfo kThreeStepMethod = {
+extern const PhaseMethodInfo kThreeStepMethod = {
     .method = PhaseMethod::kThreeStep,
     .name = "3-step",
     .summary = "3 frames s0 + k·120°, closed form",
@@ -217,7 +217,7 @@ const PhaseMethodInfo kThreeStepMethod = {
     .retrieve = RetrieveClosedForm,
 };
 
-const PhaseMethodInfo kFourStepMethod = {
+extern const PhaseMethodInfo kFourStepMethod = {
     .method = PhaseMethod::kFourStep,
     .name = "4-step",
     .summary = "4 frames s0 + k·90°, closed form",
@@ -230,7 +230,7 @@ const PhaseMethodInfo kFourStepMethod = {
     .retrieve = RetrieveClosedForm,
 };
 
-const PhaseMethodInfo kHariharan5Method = {
+extern const PhaseMethodInfo kHariharan5Method = {
     .method = PhaseMethod::kHariharan5,
     .name = "hariharan-5",
     .summary = "5 frames s0 + k·90°, Schwider–Hariharan (detuning error ~Δ²/4)",
@@ -243,7 +243,7 @@ const PhaseMethodInfo kHariharan5Method = {
     .retrieve = RetrieveClosedForm,
 };
 
-const PhaseMethodInfo kSixStepMethod = {
+extern const PhaseMethodInfo kSixStepMethod = {
     .method = PhaseMethod::kSixStep,
     .name = "6-step",
     .summary = "6 frames s0 + k·60°, closed form (harmonics up to the 4th cancel)",
@@ -256,7 +256,7 @@ const PhaseMethodInfo kSixStepMethod = {
     .retrieve = RetrieveClosedForm,
 };
 
-const PhaseMethodInfo kSevenStepMethod = {
+extern const PhaseMethodInfo kSevenStepMethod = {
     .method = PhaseMethod::kSevenStep,
     .name = "7-step",
     .summary = "7 frames s0 + k·90°, error-compensating window",

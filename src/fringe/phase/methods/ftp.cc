@@ -39,7 +39,7 @@ void RetrieveOrthogonalFtp(std::span<const cv::Mat> frames,
 
 namespace phase_internal {
 
-const PhaseMethodInfo kFtpMethod = {
+extern const PhaseMethodInfo kFtpMethod = {
     .method = PhaseMethod::kFtp,
     .name = "ftp",
     .summary = "1 frame, Fourier-transform profilometry (carrier found in the spectrum)",
@@ -50,7 +50,7 @@ const PhaseMethodInfo kFtpMethod = {
     .retrieve = RetrieveFtp,
 };
 
-const PhaseMethodInfo kFtpOrthogonalMethod = {
+extern const PhaseMethodInfo kFtpOrthogonalMethod = {
     .method = PhaseMethod::kFtpOrthogonal,
     .name = "ftp-orthogonal",
     .summary = "1 frame + the same frequency along the other axis: FTP without the zero order",

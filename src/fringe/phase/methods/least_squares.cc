@@ -19,7 +19,7 @@ void RetrieveLeastSquares(std::span<const cv::Mat> frames,
 
 namespace phase_internal {
 
-const PhaseMethodInfo kLeastSquaresMethod = {
+extern const PhaseMethodInfo kLeastSquaresMethod = {
     .method = PhaseMethod::kLeastSquares,
     .name = "least-squares",
     .summary = "any N >= 3 known shifts; re-solves saturated pixels from the others",

@@ -1,5 +1,6 @@
-// The rows of the phase method table (each defined in its method's file in this folder) and
-// the shift checks the fixed-pattern methods share. Not installed.
+// What the phase methods of this folder share: the shift checks of the fixed-pattern methods.
+// Each method file defines its row (extern const PhaseMethodInfo k…Method); phase_method.cc
+// lists them. Not installed.
 #pragma once
 
 #include "fringe/core/error.h"
@@ -12,19 +13,6 @@
 #include <span>
 
 namespace fringe::phase_internal {
-
-extern const PhaseMethodInfo kLeastSquaresMethod;   // least_squares.cc
-extern const PhaseMethodInfo kThreeStepMethod;      // closed_form.cc
-extern const PhaseMethodInfo kFourStepMethod;       // closed_form.cc
-extern const PhaseMethodInfo kHariharan5Method;     // closed_form.cc
-extern const PhaseMethodInfo kSixStepMethod;        // closed_form.cc
-extern const PhaseMethodInfo kSevenStepMethod;      // closed_form.cc
-extern const PhaseMethodInfo kCarreMethod;          // carre.cc
-extern const PhaseMethodInfo kAiaMethod;            // aia.cc
-extern const PhaseMethodInfo kRatio3Method;         // ratio3.cc
-extern const PhaseMethodInfo kTwoPlusOneMethod;     // two_plus_one.cc
-extern const PhaseMethodInfo kFtpMethod;            // ftp.cc
-extern const PhaseMethodInfo kFtpOrthogonalMethod;  // ftp.cc
 
 /// Largest |wrap(s_k − s_0 − step·k)|.
 inline double PatternDeviation(std::span<const double> shifts, double step) {

@@ -183,7 +183,7 @@ void RetrieveRatio(std::span<const cv::Mat> frames,
 
 namespace phase_internal {
 
-const PhaseMethodInfo kRatio3Method = {
+extern const PhaseMethodInfo kRatio3Method = {
     .method = PhaseMethod::kRatio3,
     .name = "ratio-3",
     .summary = "3 frames s0 + k·120°, intensity ratio + table, no arctangent",

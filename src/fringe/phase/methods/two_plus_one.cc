@@ -107,7 +107,7 @@ void RetrieveTwoPlusOne(std::span<const cv::Mat> frames,
 
 namespace phase_internal {
 
-const PhaseMethodInfo kTwoPlusOneMethod = {
+extern const PhaseMethodInfo kTwoPlusOneMethod = {
     .method = PhaseMethod::kTwoPlusOne,
     .name = "2+1",
     .summary = "2 frames at any two known shifts (not equal mod 180°) + a flat frame",
