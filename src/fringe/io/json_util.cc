@@ -282,4 +282,142 @@ nlohmann::ordered_json VectorToJson(const Eigen::Vector3d& v, const std::string&
   return out;
 }
 
+void WriteJsonFile(const json& json_value,
+                   const std::filesystem::path& path,
+                   int indent,
+                   std::string_view what) {
+  std::ofstream out(path);
+  if (!out) FRINGE_THROW(IoError) << path.string() << ": cannot write " << what;
+  out << json_value.dump(indent) << "\n";
+  out.close();
+  if (!out) FRINGE_THROW(IoError) << path.string() << ": error while writing " << what;
+}
+
+// ---- Strict documents ---------------------------------------------------------------------
+
+namespace strict {
+namespace {
+
+[[noreturn]] void Throw(const std::string& name, const std::string& what) {
+  FRINGE_THROW(FormatError) << name << ": " << what;
+}
+
+std::string Num(double v) {
+  std::ostringstream s;
+  s << v;
+  return s.str();
+}
+
+}  // namespace
+
+json ReadJsonFile(const std::filesystem::path& path, std::string_view what) {
+  std::ifstream file(path);
+  if (!file) FRINGE_THROW(IoError) << path.string() << ": cannot open " << what;
+  try {
+    return json::parse(file);
+  } catch (const json::exception& e) {
+    FRINGE_THROW(FormatError) << path.string() << ": not valid JSON (" << e.what() << ")";
+  }
+}
+
+const json& Member(const json& object, std::string_view key, const std::string& parent) {
+  const auto it = object.find(key);
+  if (it == object.end()) Throw(KeyName(parent, key), "missing");
+  return *it;
+}
+
+const json& Object(const json& value, const std::string& name) {
+  if (!value.is_object()) {
+    Throw(name, std::string("expected an object (got ") + value.type_name() + ")");
+  }
+  return value;
+}
+
+double Number(const json& value, const std::string& name) {
+  if (value.is_null()) {
+    Throw(name, "expected a finite number (got null; NaN and infinity are not allowed)");
+  }
+  if (!value.is_number()) {
+    Throw(name, std::string("expected a finite number (got ") + value.type_name() + ")");
+  }
+  const double v = value.get<double>();
+  if (!std::isfinite(v)) Throw(name, "expected a finite number (got " + Num(v) + ")");
+  return v;
+}
+
+int Int(const json& value, const std::string& name) {
+  const double v = Number(value, name);
+  if (v != std::floor(v) || std::abs(v) > 1e9) {
+    Throw(name, "expected an integer (got " + Num(v) + ")");
+  }
+  return static_cast<int>(v);
+}
+
+uint64_t UInt64(const json& value, const std::string& name) {
+  if (value.is_number_unsigned()) return value.get<uint64_t>();
+  if (value.is_number_integer()) {
+    Throw(name, "expected an integer >= 0 (got " + value.dump() + ")");
+  }
+  Throw(name, std::string("expected an integer >= 0 (got ") + value.type_name() + ")");
+}
+
+bool Bool(const json& value, const std::string& name) {
+  if (!value.is_boolean()) {
+    Throw(name, std::string("expected true or false (got ") + value.type_name() + ")");
+  }
+  return value.get<bool>();
+}
+
+std::string String(const json& value, const std::string& name) {
+  if (!value.is_string()) {
+    Throw(name, std::string("expected a string (got ") + value.type_name() + ")");
+  }
+  return value.get<std::string>();
+}
+
+std::vector<double> Numbers(const json& value, const std::string& name) {
+  if (!value.is_array()) {
+    Throw(name, std::string("expected an array (got ") + value.type_name() + ")");
+  }
+  std::vector<double> out;
+  for (std::size_t i = 0; i < value.size(); ++i) {
+    out.push_back(Number(value[i], IndexName(name, i)));
+  }
+  return out;
+}
+
+Eigen::Vector3d Vector3(const json& value, const std::string& name) {
+  if (!value.is_array() || value.size() != 3) {
+    Throw(name,
+          std::string("expected an array of 3 numbers (got ") +
+              (value.is_array() ? std::to_string(value.size()) + " entries" : value.type_name()) +
+              ")");
+  }
+  Eigen::Vector3d v;
+  for (int i = 0; i < 3; ++i) v(i) = Number(value[i], IndexName(name, i));
+  return v;
+}
+
+Eigen::Matrix3d Matrix3(const json& value, const std::string& name) {
+  if (!value.is_array() || value.size() != 3) {
+    Throw(name,
+          std::string("expected 3 rows of 3 numbers (got ") +
+              (value.is_array() ? std::to_string(value.size()) + " rows" : value.type_name()) +
+              ")");
+  }
+  Eigen::Matrix3d m;
+  for (int r = 0; r < 3; ++r) m.row(r) = Vector3(value[r], IndexName(name, r)).transpose();
+  return m;
+}
+
+double NumberOr(const json& object,
+                std::string_view key,
+                const std::string& parent,
+                double fallback) {
+  const auto it = object.find(key);
+  return it == object.end() ? fallback : Number(*it, KeyName(parent, key));
+}
+
+}  // namespace strict
+
 }  // namespace fringe::io_internal
