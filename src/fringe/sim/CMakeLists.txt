@@ -2,7 +2,7 @@ fringe_add_module(NAME sim
   SOURCES mesh.cc
           scene.cc scene_catalogue.cc scene_json.cc scene_raycast.cc
           tracer.cc
-          simulator.cc
+          simulator.cc simulator_shade.cc simulator_trace.cc
   PUBLIC_DEPS fringe::core fringe::pattern fringe::geometry fringe::io Eigen3::Eigen opencv_core
   PRIVATE_DEPS opencv_imgcodecs nlohmann_json::nlohmann_json embree assimp::assimp TBB::tbb)
 fringe_add_test(sim scene_test)
