@@ -1,6 +1,8 @@
 #include "fringe/geometry/reference_plane.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 #include "fringe/core/parallel.h"
 
 #include <Eigen/Dense>
@@ -72,69 +74,50 @@ cv::Mat_<float> SubtractPolynomial(const cv::Mat_<float>& phase,
 
 }  // namespace
 
-const char* ToString(Illumination illumination) {
-  return illumination == Illumination::kPerspective ? "perspective" : "collimated";
-}
+namespace {
+
+constexpr NamedValue<Illumination> kIlluminationNames[] = {
+    {Illumination::kPerspective, "perspective"}, {Illumination::kCollimated, "collimated"}};
+constexpr NamedValue<CarrierRemoval> kCarrierRemovalNames[] = {
+    {CarrierRemoval::kReferenceSubtraction, "reference"},
+    {CarrierRemoval::kPlaneFit, "plane"},
+    {CarrierRemoval::kAverageSlope, "slope"},
+    {CarrierRemoval::kSpectrumShift, "spectrum"},
+    {CarrierRemoval::kPolynomial, "polynomial"}};
+
+}  // namespace
+
+const char* ToString(Illumination illumination) { return NameOf(kIlluminationNames, illumination); }
 
 Illumination ParseIllumination(const std::string& name) {
-  if (name == "perspective") return Illumination::kPerspective;
-  if (name == "collimated") return Illumination::kCollimated;
-  FRINGE_THROW(InvalidArgumentError)
-      << "unknown illumination \"" << name << "\" (expected perspective or collimated)";
+  return ParseName(kIlluminationNames, name, "illumination");
 }
 
-const char* ToString(CarrierRemoval method) {
-  switch (method) {
-    case CarrierRemoval::kReferenceSubtraction:
-      return "reference";
-    case CarrierRemoval::kPlaneFit:
-      return "plane";
-    case CarrierRemoval::kAverageSlope:
-      return "slope";
-    case CarrierRemoval::kSpectrumShift:
-      return "spectrum";
-    case CarrierRemoval::kPolynomial:
-      return "polynomial";
-  }
-  return "?";
-}
+const char* ToString(CarrierRemoval method) { return NameOf(kCarrierRemovalNames, method); }
 
 CarrierRemoval ParseCarrierRemoval(const std::string& name) {
-  for (CarrierRemoval m : {CarrierRemoval::kReferenceSubtraction,
-                           CarrierRemoval::kPlaneFit,
-                           CarrierRemoval::kAverageSlope,
-                           CarrierRemoval::kSpectrumShift,
-                           CarrierRemoval::kPolynomial}) {
-    if (name == ToString(m)) return m;
-  }
-  FRINGE_THROW(InvalidArgumentError)
-      << "unknown carrier removal \"" << name
-      << "\" (expected reference, plane, slope, spectrum or polynomial)";
+  return ParseName(kCarrierRemovalNames, name, "carrier removal");
 }
 
 bool ReferencePlaneGeometry::IsValid(std::string* why) const {
-  auto fail = [&](const std::string& m) {
-    if (why != nullptr) *why = m;
-    return false;
-  };
   std::string sub;
-  if (!camera.IsValid(&sub)) return fail("camera: " + sub);
+  if (!camera.IsValid(&sub)) return Fail(why, "camera: " + sub);
   if ((R.transpose() * R - Eigen::Matrix3d::Identity()).norm() > 1e-6 || R.determinant() < 0) {
-    return fail("R: not a rotation");
+    return Fail(why, "R: not a rotation");
   }
   if (!(camera_center.allFinite() && camera_center.z() > 0)) {
-    return fail("camera_center: must be finite with z > 0 (above the reference plane)");
+    return Fail(why, "camera_center: must be finite with z > 0 (above the reference plane)");
   }
   if (illumination == Illumination::kPerspective &&
       !(projector_center.allFinite() && projector_center.z() > 0)) {
-    return fail("projector_center: must be finite with z > 0");
+    return Fail(why, "projector_center: must be finite with z > 0");
   }
   if (illumination == Illumination::kCollimated &&
       !(light_direction.allFinite() && light_direction.z() < 0 && light_direction.x() != 0)) {
-    return fail("light_direction: must be finite with z < 0 (towards the plane) and x != 0");
+    return Fail(why, "light_direction: must be finite with z < 0 (towards the plane) and x != 0");
   }
   if (!(std::isfinite(fringe_frequency_per_mm) && fringe_frequency_per_mm > 0)) {
-    return fail("fringe_frequency_per_mm: must be finite and > 0");
+    return Fail(why, "fringe_frequency_per_mm: must be finite and > 0");
   }
   return true;
 }
@@ -165,7 +148,7 @@ double ReferencePlaneGeometry::PhaseOfPoint(const Eigen::Vector3d& p) const {
   } else {
     x_ref = p.x() - p.z() * light_direction.x() / light_direction.z();
   }
-  return 2.0 * M_PI * fringe_frequency_per_mm * x_ref;
+  return kTwoPi * fringe_frequency_per_mm * x_ref;
 }
 
 cv::Mat_<cv::Vec2f> ReferencePlanePoints(const ReferencePlaneGeometry& g) {
@@ -206,7 +189,7 @@ void HeightFromPhase(const ReferencePlaneGeometry& g,
   const Eigen::Vector3d& c = g.camera_center;
   const Eigen::Vector3d& s = g.projector_center;
   const Eigen::Vector3d& d = g.light_direction;
-  const double inv_k = 1.0 / (2.0 * M_PI * g.fringe_frequency_per_mm);
+  const double inv_k = 1.0 / (kTwoPi * g.fringe_frequency_per_mm);
   const bool perspective = g.illumination == Illumination::kPerspective;
   ParallelForRows(delta_phase.rows, [&](int y0, int y1) {
     for (int y = y0; y < y1; ++y) {
@@ -512,8 +495,8 @@ cv::Mat_<float> RemoveCarrier(const cv::Mat_<float>& phase,
       // The peak of a finite record is only located to ~0.1 bin; the residual carrier is then
       // measured as the mean wrapped phase difference between neighbours of the demodulated
       // phase over the fit pixels and removed too.
-      double kx = 2 * M_PI * fx / phase.cols;
-      double ky = 2 * M_PI * fy / phase.rows;
+      double kx = kTwoPi * fx / phase.cols;
+      double ky = kTwoPi * fy / phase.rows;
       for (int pass = 0; pass < 2; ++pass) {
         double gx = 0, gy = 0;
         long nx = 0, ny = 0;
@@ -521,11 +504,11 @@ cv::Mat_<float> RemoveCarrier(const cv::Mat_<float>& phase,
           for (int x = 0; x < phase.cols; ++x) {
             if (!Usable(phase, fit_mask, y, x)) continue;
             if (x + 1 < phase.cols && Usable(phase, fit_mask, y, x + 1)) {
-              gx += std::remainder(phase(y, x + 1) - phase(y, x) - kx, 2 * M_PI);
+              gx += std::remainder(phase(y, x + 1) - phase(y, x) - kx, kTwoPi);
               ++nx;
             }
             if (y + 1 < phase.rows && Usable(phase, fit_mask, y + 1, x)) {
-              gy += std::remainder(phase(y + 1, x) - phase(y, x) - ky, 2 * M_PI);
+              gy += std::remainder(phase(y + 1, x) - phase(y, x) - ky, kTwoPi);
               ++ny;
             }
           }
@@ -538,7 +521,7 @@ cv::Mat_<float> RemoveCarrier(const cv::Mat_<float>& phase,
         for (int x = 0; x < phase.cols; ++x) {
           if (!std::isfinite(phase(y, x))) continue;
           const double v = phase(y, x) - kx * x - ky * y;
-          out(y, x) = static_cast<float>(std::remainder(v, 2 * M_PI));
+          out(y, x) = static_cast<float>(std::remainder(v, kTwoPi));
         }
       }
       return out;

@@ -18,31 +18,28 @@ Eigen::Vector2d ProjectTelecentric(const Calibration& c, const Eigen::Vector3d& 
 }
 
 bool IsValidTelecentric(const Calibration& c, std::string* why) {
-  auto fail = [&](const std::string& m) {
-    if (why != nullptr) *why = m;
-    return false;
-  };
   std::string sub;
   if (c.projector_lens != ProjectorLens::kTelecentric) {
-    return fail("projector_lens: expected telecentric");
+    return Fail(why, "projector_lens: expected telecentric");
   }
-  if (!c.camera.IsValid(&sub)) return fail("camera: " + sub);
+  if (!c.camera.IsValid(&sub)) return Fail(why, "camera: " + sub);
   const Eigen::Matrix3d& K = c.projector.K;
   if (!(std::isfinite(K(0, 0)) && K(0, 0) > 0 && std::isfinite(K(1, 1)) && K(1, 1) > 0)) {
-    return fail("projector.K: magnifications m_x, m_y (px/mm) must be finite and > 0");
+    return Fail(why, "projector.K: magnifications m_x, m_y (px/mm) must be finite and > 0");
   }
   if (K(0, 1) != 0 || K(1, 0) != 0 || !std::isfinite(K(0, 2)) || !std::isfinite(K(1, 2))) {
-    return fail("projector.K: expected [[m_x, 0, c_x], [0, m_y, c_y], [0, 0, 1]]");
+    return Fail(why, "projector.K: expected [[m_x, 0, c_x], [0, m_y, c_y], [0, 0, 1]]");
   }
   if (!c.projector.dist.empty()) {
-    return fail("projector.dist: a telecentric projector has no distortion terms here");
+    return Fail(why, "projector.dist: a telecentric projector has no distortion terms here");
   }
-  if (c.projector.width <= 0 || c.projector.height <= 0) return fail("projector: size must be > 0");
+  if (c.projector.width <= 0 || c.projector.height <= 0)
+    return Fail(why, "projector: size must be > 0");
   if ((c.R.transpose() * c.R - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
       c.R.determinant() <= 0) {
-    return fail("R: not a rotation");
+    return Fail(why, "R: not a rotation");
   }
-  if (!c.T.allFinite()) return fail("T: must be finite");
+  if (!c.T.allFinite()) return Fail(why, "T: must be finite");
   return true;
 }
 

@@ -42,11 +42,6 @@ constexpr double kMinProjectorDepthMm = 1e-6;
 /// Number of leading planes of the table before the coefficients.
 constexpr int kRayX = 0, kRayY = 1, kMid = 2, kInvHalf = 3, kCoeff0 = 4;
 
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
-
 template <typename T>
 std::string Str(const T& value) {
   std::ostringstream s;

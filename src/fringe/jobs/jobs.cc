@@ -4,6 +4,7 @@
 #include "fringe/calib/calibrate.h"
 #include "fringe/core/error.h"
 #include "fringe/eval/evaluate.h"
+#include "fringe/geometry/normals.h"
 #include "fringe/geometry/triangulation.h"
 #include "fringe/io/calibration_io.h"
 #include "fringe/io/file_util.h"

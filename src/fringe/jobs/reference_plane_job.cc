@@ -4,6 +4,7 @@
 #include "fringe/core/names.h"
 #include "fringe/core/parallel.h"
 #include "fringe/decode/decoder.h"
+#include "fringe/geometry/normals.h"
 #include "fringe/geometry/triangulation.h"
 #include "fringe/io/file_util.h"
 #include "fringe/io/json_util.h"
