@@ -282,17 +282,6 @@ nlohmann::ordered_json VectorToJson(const Eigen::Vector3d& v, const std::string&
   return out;
 }
 
-void WriteJsonFile(const json& json_value,
-                   const std::filesystem::path& path,
-                   int indent,
-                   std::string_view what) {
-  std::ofstream out(path);
-  if (!out) FRINGE_THROW(IoError) << path.string() << ": cannot write " << what;
-  out << json_value.dump(indent) << "\n";
-  out.close();
-  if (!out) FRINGE_THROW(IoError) << path.string() << ": error while writing " << what;
-}
-
 // ---- Strict documents ---------------------------------------------------------------------
 
 namespace strict {

@@ -76,14 +76,6 @@ nlohmann::ordered_json VectorToJson(const Eigen::Vector3d& v, const std::string&
 /// Returns `value` when finite, else throws InvalidArgumentError naming `name`.
 double FiniteForJson(double value, const std::string& name);
 
-/// Writes `json` dumped with `indent` spaces (nlohmann::json keeps its keys sorted) and a
-/// trailing newline. IoError "<path>: cannot write <what>" when the file cannot be opened,
-/// "<path>: error while writing <what>" when writing fails.
-void WriteJsonFile(const nlohmann::json& json,
-                   const std::filesystem::path& path,
-                   int indent,
-                   std::string_view what);
-
 // ---- Strict documents (fringe-scene/1) ----------------------------------------------------
 //
 // The checks of the scene reader, in its own wording (its tests and users rely on it): values

@@ -638,7 +638,7 @@ TEST(SceneJson, NewKeysRoundTrip) {
   EXPECT_NE(why.find("need \"pixel-grid\" sampling"), std::string::npos) << why;
   EXPECT_THROW_MSG(ParseNoiseModel("pink"),
                    InvalidArgumentError,
-                   "unknown noise model \"pink\" (expected gaussian or physical)");
+                   "unknown noise model \"pink\" (expected one of gaussian, physical)");
 }
 
 }  // namespace

@@ -5,6 +5,7 @@
 #include "fringe/sim/scene.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/names.h"
 
 #include <Eigen/Geometry>
 
@@ -16,11 +17,6 @@
 
 namespace fringe {
 namespace {
-
-bool Fail(std::string* why, const std::string& message) {
-  if (why != nullptr) *why = message;
-  return false;
-}
 
 std::string Num(double v) {
   std::ostringstream s;
@@ -43,18 +39,23 @@ bool IsRotation(const Eigen::Matrix3d& r, double* deviation) {
 
 // ---- Primitive, options and scene validity ------------------------------------------------
 
-const char* ToString(PrimitiveKind kind) {
-  switch (kind) {
-    case PrimitiveKind::kPlane:
-      return "plane";
-    case PrimitiveKind::kSphere:
-      return "sphere";
-    case PrimitiveKind::kBox:
-      return "box";
-    case PrimitiveKind::kMesh:
-      return "mesh";
-  }
-  return "unknown";
+namespace {
+
+constexpr NamedValue<PrimitiveKind> kPrimitiveKindNames[] = {{PrimitiveKind::kPlane, "plane"},
+                                                             {PrimitiveKind::kSphere, "sphere"},
+                                                             {PrimitiveKind::kBox, "box"},
+                                                             {PrimitiveKind::kMesh, "mesh"}};
+constexpr NamedValue<NoiseModel> kNoiseModelNames[] = {{NoiseModel::kGaussian, "gaussian"},
+                                                       {NoiseModel::kPhysical, "physical"}};
+constexpr NamedValue<PatternSampling> kPatternSamplingNames[] = {
+    {PatternSampling::kAnalytic, "analytic"}, {PatternSampling::kPixelGrid, "pixel-grid"}};
+
+}  // namespace
+
+const char* ToString(PrimitiveKind kind) { return NameOf(kPrimitiveKindNames, kind); }
+
+PrimitiveKind ParsePrimitiveKind(const std::string& name) {
+  return ParseName(kPrimitiveKindNames, name, "kind");
 }
 
 bool Primitive::IsValid(std::string* why) const {
@@ -154,26 +155,16 @@ bool SensorOptions::IsValid(std::string* why) const {
 
 double SensorOptions::MaxDn() const { return std::ldexp(1.0, bit_depth) - 1.0; }
 
-const char* ToString(NoiseModel model) {
-  return model == NoiseModel::kPhysical ? "physical" : "gaussian";
-}
+const char* ToString(NoiseModel model) { return NameOf(kNoiseModelNames, model); }
 
 NoiseModel ParseNoiseModel(const std::string& name) {
-  if (name == "gaussian") return NoiseModel::kGaussian;
-  if (name == "physical") return NoiseModel::kPhysical;
-  FRINGE_THROW(InvalidArgumentError)
-      << "unknown noise model \"" << name << "\" (expected gaussian or physical)";
+  return ParseName(kNoiseModelNames, name, "noise model");
 }
 
-const char* ToString(PatternSampling sampling) {
-  return sampling == PatternSampling::kPixelGrid ? "pixel-grid" : "analytic";
-}
+const char* ToString(PatternSampling sampling) { return NameOf(kPatternSamplingNames, sampling); }
 
 PatternSampling ParsePatternSampling(const std::string& name) {
-  if (name == "analytic") return PatternSampling::kAnalytic;
-  if (name == "pixel-grid") return PatternSampling::kPixelGrid;
-  FRINGE_THROW(InvalidArgumentError)
-      << "unknown pattern sampling \"" << name << "\" (expected analytic or pixel-grid)";
+  return ParseName(kPatternSamplingNames, name, "pattern sampling");
 }
 
 bool CameraOptions::IsValid(std::string* why) const {

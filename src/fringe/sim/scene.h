@@ -27,6 +27,9 @@ enum class PrimitiveKind { kPlane, kSphere, kBox, kMesh };
 
 /// "plane", "sphere", "box" or "mesh".
 const char* ToString(PrimitiveKind kind);
+/// Inverse of ToString. Throws InvalidArgumentError `unknown kind "x" (expected one of plane,
+/// ...)`.
+PrimitiveKind ParsePrimitiveKind(const std::string& name);
 
 /// An opaque object: an analytic primitive or a triangle mesh. Only the fields of its `kind`
 /// are meaningful, except the surface fields (albedo, texture, specular) shared by all.

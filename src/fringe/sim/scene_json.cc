@@ -101,11 +101,11 @@ Calibration ReadCalibrationObject(const Json& j, const std::string& name) {
 }
 
 PrimitiveKind ParseKind(const std::string& kind, const std::string& name) {
-  if (kind == "plane") return PrimitiveKind::kPlane;
-  if (kind == "sphere") return PrimitiveKind::kSphere;
-  if (kind == "box") return PrimitiveKind::kBox;
-  if (kind == "mesh") return PrimitiveKind::kMesh;
-  Throw(name, "unknown kind \"" + kind + "\" (expected plane, sphere, box or mesh)");
+  try {
+    return ParsePrimitiveKind(kind);
+  } catch (const InvalidArgumentError& e) {
+    Throw(name, e.what());  // a file error, named by its key
+  }
 }
 
 std::filesystem::path Resolve(const std::filesystem::path& base, const std::string& name) {
@@ -484,7 +484,7 @@ void WriteSceneJson(const Scene& scene, const std::filesystem::path& path) {
                                {"T", VectorJson(pose.translation(), name + ".T")}});
   }
   j["frames"] = frames;
-  io_internal::WriteJsonFile(j, path, 2, "scene file");
+  io_internal::WriteJsonFile(j, path, 2);
 }
 
 }  // namespace fringe

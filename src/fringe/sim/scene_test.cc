@@ -392,7 +392,8 @@ TEST(SceneJson, BadDocumentsGiveExactErrors) {
   };
   const std::vector<Case> cases = {
       {SceneText(R"([{"kind": "cone", "center": [0, 0, 300]}])"),
-       "scene.json: objects[0].kind: unknown kind \"cone\" (expected plane, sphere, box or mesh)"},
+       "scene.json: objects[0].kind: unknown kind \"cone\" (expected one of plane, sphere, box, "
+       "mesh)"},
       {SceneText(R"([{"kind": "plane", "center": [0,0,300], "normal": [0,0,-1]},
                      {"kind": "sphere", "center": [0, 0, 300], "radius": -5}])"),
        "scene.json: objects[1].radius: must be finite and > 0 (got -5)"},
