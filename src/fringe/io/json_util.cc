@@ -130,7 +130,6 @@ json ReadJsonFile(const std::filesystem::path& path) {
 void WriteJsonFile(const nlohmann::ordered_json& json_value,
                    const std::filesystem::path& path,
                    int indent) {
-  CreateParentFolder(path);
   std::ofstream out(path, std::ios::binary | std::ios::trunc);
   if (!out) FRINGE_THROW(IoError) << path.string() << ": cannot open for writing";
   out << json_value.dump(indent) << '\n';

@@ -29,9 +29,9 @@ nlohmann::json ReadJsonFile(const std::filesystem::path& path);
 /// name the key they belong to.
 bool IsNonFiniteLiteral(const nlohmann::json& value, std::string* spelled);
 
-/// Writes `json` pretty-printed (`indent` spaces) with a trailing newline, creating the
-/// parent folder when missing; IoError naming the path on failure. A nlohmann::json (sorted
-/// keys) converts implicitly, keeping its order.
+/// Writes `json` pretty-printed (`indent` spaces) with a trailing newline; IoError naming the
+/// path on failure (the folder must exist: see CreateParentFolder in file_util.h). A nlohmann::json
+/// (sorted keys) converts implicitly, keeping its order.
 void WriteJsonFile(const nlohmann::ordered_json& json,
                    const std::filesystem::path& path,
                    int indent = 1);

@@ -285,7 +285,10 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
   };
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
-  if (!job.report.empty()) io_internal::WriteJsonFile(report, job.report, 2);
+  if (!job.report.empty()) {
+    io_internal::CreateParentFolder(job.report);
+    io_internal::WriteJsonFile(report, job.report, 2);
+  }
   return report;
 }
 
@@ -330,7 +333,10 @@ nlohmann::json RunEvaluateJob(const EvaluateJob& job, const ProgressCallback& pr
                              : 4.0 * evaluation.rms_mm;
     WriteMapPng(job.error_png, error, {}, -limit, limit);
   }
-  if (!job.report.empty()) io_internal::WriteJsonFile(report, job.report, 2);
+  if (!job.report.empty()) {
+    io_internal::CreateParentFolder(job.report);
+    io_internal::WriteJsonFile(report, job.report, 2);
+  }
   return report;
 }
 

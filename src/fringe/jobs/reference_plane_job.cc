@@ -592,7 +592,10 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   if (!reference_source.empty()) report["reference"] = reference_source;
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
-  if (!job.report.empty()) io_internal::WriteJsonFile(report, job.report, 2);
+  if (!job.report.empty()) {
+    io_internal::CreateParentFolder(job.report);
+    io_internal::WriteJsonFile(report, job.report, 2);
+  }
   return report;
 }
 
