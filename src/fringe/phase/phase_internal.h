@@ -118,4 +118,21 @@ inline constexpr int kBlock = 256;
 
 using fringe::WrapAngle;  // core/angles.h
 
+/// Calls `f(T{})` with T the pixel type of `depth` (CV_8U: uint8_t, CV_16U: uint16_t, else
+/// float): one place for the per-depth dispatch of the row kernels.
+template <typename F>
+void DispatchDepth(int depth, F&& f) {
+  switch (depth) {
+    case CV_8U:
+      f(uint8_t{});
+      break;
+    case CV_16U:
+      f(uint16_t{});
+      break;
+    default:
+      f(float{});
+      break;
+  }
+}
+
 }  // namespace fringe::phase_internal

@@ -225,17 +225,9 @@ CarreResult ComputeCarrePhase(std::span<const cv::Mat> frames,
   result.step_rad = 2.0 * half_step;
   AllocateOutputs(frames[0].size(), phase_options, out);
   ParallelForRows(rows, [&](int y0, int y1) {
-    switch (frames[0].depth()) {
-      case CV_8U:
-        CarreRows<uint8_t>(frames, half_step, phase_options, level, y0, y1, out);
-        break;
-      case CV_16U:
-        CarreRows<uint16_t>(frames, half_step, phase_options, level, y0, y1, out);
-        break;
-      default:
-        CarreRows<float>(frames, half_step, phase_options, level, y0, y1, out);
-        break;
-    }
+    phase_internal::DispatchDepth(frames[0].depth(), [&](auto pixel) {
+      CarreRows<decltype(pixel)>(frames, half_step, phase_options, level, y0, y1, out);
+    });
   });
   return result;
 }

@@ -176,17 +176,9 @@ void WeightedRows(
 template <int N>
 void RunWeighted(const WeightPlan& p, std::span<const cv::Mat> frames, WrappedPhase* out) {
   ParallelForRows(frames[0].rows, [&](int y0, int y1) {
-    switch (frames[0].depth()) {
-      case CV_8U:
-        WeightedRows<uint8_t, N>(p, frames, y0, y1, out);
-        break;
-      case CV_16U:
-        WeightedRows<uint16_t, N>(p, frames, y0, y1, out);
-        break;
-      default:
-        WeightedRows<float, N>(p, frames, y0, y1, out);
-        break;
-    }
+    phase_internal::DispatchDepth(frames[0].depth(), [&](auto pixel) {
+      WeightedRows<decltype(pixel), N>(p, frames, y0, y1, out);
+    });
   });
 }
 

@@ -216,17 +216,9 @@ void ComputeRatioPhase(std::span<const cv::Mat> frames,
   plan.saturation_level = SaturationLevel(frames[0].type(), options.saturation_level);
   AllocateOutputs(frames[0].size(), options, out);
   ParallelForRows(frames[0].rows, [&](int y0, int y1) {
-    switch (frames[0].depth()) {
-      case CV_8U:
-        RatioRows<uint8_t>(plan, frames, y0, y1, out);
-        break;
-      case CV_16U:
-        RatioRows<uint16_t>(plan, frames, y0, y1, out);
-        break;
-      default:
-        RatioRows<float>(plan, frames, y0, y1, out);
-        break;
-    }
+    phase_internal::DispatchDepth(frames[0].depth(), [&](auto pixel) {
+      RatioRows<decltype(pixel)>(plan, frames, y0, y1, out);
+    });
   });
 }
 

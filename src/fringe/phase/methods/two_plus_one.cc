@@ -160,17 +160,9 @@ void ComputeTwoPlusOnePhase(std::span<const cv::Mat> frames,
   AllocateOutputs(frames[0].size(), options, out);
   const float scale = static_cast<float>(flat_offset_scale);
   ParallelForRows(frames[0].rows, [&](int y0, int y1) {
-    switch (frames[0].depth()) {
-      case CV_8U:
-        TwoPlusOneRows<uint8_t>(inv, scale, options, level, frames, y0, y1, out);
-        break;
-      case CV_16U:
-        TwoPlusOneRows<uint16_t>(inv, scale, options, level, frames, y0, y1, out);
-        break;
-      default:
-        TwoPlusOneRows<float>(inv, scale, options, level, frames, y0, y1, out);
-        break;
-    }
+    phase_internal::DispatchDepth(frames[0].depth(), [&](auto pixel) {
+      TwoPlusOneRows<decltype(pixel)>(inv, scale, options, level, frames, y0, y1, out);
+    });
   });
 }
 
