@@ -35,6 +35,16 @@ bool IsRotation(const Eigen::Matrix3d& r, double* deviation) {
   return r.allFinite() && *deviation < 1e-6 && r.determinant() > 0.0;
 }
 
+// Blur-circle diameter, pixels, of a thin lens (f-number N, focus depth z_f, pixel pitch p, focal
+// length fx in pixels) at depth z: A·fx·|z − z_f|/(z·z_f) with the aperture A = fx·p/N; 0
+// without an aperture (N = 0).
+double ThinLensBlurPx(
+    double f_number, double pixel_pitch_um, double focus_distance_mm, double fx_px, double z_mm) {
+  if (!(f_number > 0.0)) return 0.0;
+  const double aperture_mm = fx_px * pixel_pitch_um * 1e-3 / f_number;
+  return aperture_mm * fx_px * std::abs(z_mm - focus_distance_mm) / (z_mm * focus_distance_mm);
+}
+
 }  // namespace
 
 // ---- Primitive, options and scene validity ------------------------------------------------
@@ -190,9 +200,7 @@ bool CameraOptions::IsValid(std::string* why) const {
 }
 
 double CameraOptions::BlurDiameterPx(double fx_px, double z_mm) const {
-  if (!(f_number > 0.0)) return 0.0;
-  const double aperture_mm = fx_px * pixel_pitch_um * 1e-3 / f_number;
-  return aperture_mm * fx_px * std::abs(z_mm - focus_distance_mm) / (z_mm * focus_distance_mm);
+  return ThinLensBlurPx(f_number, pixel_pitch_um, focus_distance_mm, fx_px, z_mm);
 }
 
 bool ProjectorOptions::IsValid(std::string* why) const {
@@ -231,9 +239,7 @@ bool ProjectorOptions::IsValid(std::string* why) const {
 }
 
 double ProjectorOptions::BlurDiameterPx(double fx_px, double z_mm) const {
-  if (!(f_number > 0.0)) return 0.0;
-  const double aperture_mm = fx_px * pixel_pitch_um * 1e-3 / f_number;
-  return aperture_mm * fx_px * std::abs(z_mm - focus_distance_mm) / (z_mm * focus_distance_mm);
+  return ThinLensBlurPx(f_number, pixel_pitch_um, focus_distance_mm, fx_px, z_mm);
 }
 
 bool FrameOptions::IsStatic() const {

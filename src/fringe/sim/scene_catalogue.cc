@@ -13,29 +13,6 @@
 namespace fringe {
 namespace {
 
-Calibration BuiltInCalibration(const Eigen::Vector3d& aim_point) {
-  Calibration c;
-  c.camera.width = 1280;
-  c.camera.height = 1024;
-  c.camera.K << 2600.0, 0.0, 639.5, 0.0, 2600.0, 511.5, 0.0, 0.0, 1.0;
-  c.camera.dist = {-0.05, 0.02, 0.0005, -0.0003, 0.0};
-  c.projector.width = 1280;
-  c.projector.height = 800;
-  c.projector.K << 1900.0, 0.0, 639.5, 0.0, 1900.0, 399.5, 0.0, 0.0, 1.0;
-  c.projector.dist = {-0.03, 0.01, 0.0002, 0.0001, 0.0};
-  // Projector 110 mm to the right of the camera, optical axis through `aim_point`: a bench-top
-  // inspection head with a ~170 x 140 mm field at 350 mm and a ~17° triangulation angle.
-  const Eigen::Vector3d projector_center(110.0, 0.0, 0.0);
-  const Eigen::Vector3d z = (aim_point - projector_center).normalized();
-  const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized();
-  const Eigen::Vector3d y = z.cross(x);
-  c.R.row(0) = x;
-  c.R.row(1) = y;
-  c.R.row(2) = z;
-  c.T = -c.R * projector_center;
-  return c;
-}
-
 Primitive MakeSphere(const std::string& name, const Eigen::Vector3d& center, double radius) {
   Primitive p;
   p.name = name;
@@ -113,6 +90,23 @@ Calibration AimedCalibration(int cam_w,
   c.R.row(2) = z;
   c.T = -c.R * projector_center;
   return c;
+}
+
+// The set-up of the bench-top scenes: 1280×1024 camera (f = 2600 px) and 1280×800 projector
+// (f = 1900 px), both with mild distortion, the projector 110 mm to the right of the camera
+// with its optical axis through `aim_point`: an inspection head with a ~170 x 140 mm field at
+// 350 mm and a ~17° triangulation angle.
+Calibration BuiltInCalibration(const Eigen::Vector3d& aim_point) {
+  return AimedCalibration(1280,
+                          1024,
+                          2600.0,
+                          {-0.05, 0.02, 0.0005, -0.0003, 0.0},
+                          1280,
+                          800,
+                          1900.0,
+                          {-0.03, 0.01, 0.0002, 0.0001, 0.0},
+                          Eigen::Vector3d(110.0, 0.0, 0.0),
+                          aim_point);
 }
 
 Primitive MakeBox(const std::string& name,

@@ -597,7 +597,7 @@ TracedScene TraceSceneFrame(const Scene& scene,
   if (sensor.noise_model == NoiseModel::kGaussian) {
     truth.noise_sigma_dn = std::sqrt(sensor.noise_sigma_dn * sensor.noise_sigma_dn + 1.0 / 12.0);
   } else {
-    const double k = sensor.gain * sensor.MaxDn() / sensor.full_well_e;
+    const double k = SensorModel(sensor).k;  // DN per electron
     const double level = lit_count > 0 ? lit_level_sum / lit_count : 0.0;
     truth.noise_sigma_dn =
         std::sqrt(k * level + k * k * sensor.read_noise_e * sensor.read_noise_e + 1.0 / 12.0);
