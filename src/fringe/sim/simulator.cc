@@ -58,8 +58,10 @@ void AddTruthPhase(std::span<const PatternSpec> patterns,
   }
   if (finest == nullptr) return;
   truth->phase_periods = finest->periods;
-  truth->phase_axis = finest->axis == Axis::kX ? "x" : "y";
   const bool x_axis = finest->axis == Axis::kX;
+  // One character assigned, not a literal: GCC 12 warns about a false overlap (-Wrestrict)
+  // when the literal assignment is inlined into Simulate.
+  truth->phase_axis.assign(1, x_axis ? 'x' : 'y');
   const double scale =
       2.0 * std::numbers::pi * finest->periods / (x_axis ? projector_width : projector_height);
   truth->phase.create(truth->xyz.size());
