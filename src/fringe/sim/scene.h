@@ -250,10 +250,10 @@ std::vector<std::string> BuiltInSceneNames();
 std::vector<std::string> BuiltInSceneDescriptions();
 
 /// A ready-made scene (docs/simulation.md lists them). The first four share one set-up:
-/// 1280×1024 camera (f = 1500 px, mild distortion), 1280×800 projector
-/// (f = 1050 px, mild distortion), baseline 150 mm along x, ≈ 16-17° triangulation angle, objects
-/// at 400-600 mm. "demo": a sphere resting on a plane plus a ball bar; "sphere": one sphere;
-/// "plane": a tilted plane filling the view; "ball-bar": two spheres 200 mm apart joined by a
+/// 1280×1024 camera (f = 2600 px, mild distortion), 1280×800 projector
+/// (f = 1900 px, mild distortion), baseline 110 mm along x, ≈ 16-17° triangulation angle, objects
+/// at 330-400 mm. "demo": a sphere resting on a plane plus a ball bar; "sphere": one sphere;
+/// "plane": a tilted plane filling the view; "ball-bar": two spheres 120 mm apart joined by a
 /// thin rod. The others are described by BuiltInSceneDescriptions(). Throws
 /// InvalidArgumentError listing the names for an unknown name.
 Scene MakeBuiltInScene(const std::string& name);
