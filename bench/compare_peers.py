@@ -9,8 +9,10 @@ version gets the same per-calibration precomputation (camera rays, R·ray) and s
 things fringe does (saturation re-fits, fringe-order growth); it runs on one core, as numpy's
 element-wise operations do. fringe uses every core.
 
-Usage: compare_peers.py BUILD_DIR [--repetitions N]
+Usage: compare_peers.py BUILD_DIR [--repetitions N] [--baseline OTHER_BUILD_DIR]
 Prints a Markdown table; the ratio is numpy median / fringe median, measured in this run.
+--baseline also times another build of fringe (e.g. the previous commit's) on the same scan,
+alternating the two builds over --rounds rounds, and prints the ratio of their medians.
 """
 import argparse
 import json
@@ -174,6 +176,10 @@ def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("build", type=pathlib.Path)
     parser.add_argument("--repetitions", type=int, default=15)
+    parser.add_argument("--baseline", type=pathlib.Path,
+                        help="another build folder to A/B against (same scan, same run)")
+    parser.add_argument("--rounds", type=int, default=4,
+                        help="with --baseline: alternations of the two builds")
     args = parser.parse_args()
     fringe = args.build / "apps" / "cli" / "fringe"
     with tempfile.TemporaryDirectory() as tmp:
@@ -181,6 +187,11 @@ def main():
         subprocess.run([str(fringe), "-q", "simulate", "--scene", "demo", "--periods", "1,8,64",
                         "--steps", "4", "--noise", "1", "-o", str(scan_dir)], check=True,
                        capture_output=True)
+        if args.baseline is not None:
+            new_runs, base_runs = [], []
+            for _ in range(args.rounds):
+                base_runs.append(time_fringe(args.baseline, scan_dir, args.repetitions)[0])
+                new_runs.append(time_fringe(args.build, scan_dir, args.repetitions)[0])
         ours, our_points = time_fringe(args.build, scan_dir, args.repetitions)
         theirs, their_points = time_numpy(scan_dir, args.repetitions)
     print(f"machine: {platform.processor() or platform.machine()}, {os.cpu_count()} cores, "
@@ -191,6 +202,18 @@ def main():
     print(f"| fringe (all cores) | {ours:.2f} | {our_points} | 1.0 |")
     print(f"| numpy (1 core, same steps) | {theirs:.2f} | {their_points} | "
           f"{theirs / ours:.1f}x slower |")
+    if args.baseline is not None:
+        base, new = statistics.median(base_runs), statistics.median(new_runs)
+        print()
+        print(f"A/B over {args.rounds} alternating rounds of {args.repetitions} repetitions "
+              "(median of the rounds' medians):")
+        print()
+        print("| build | median ms | rounds' medians (ms) |")
+        print("|---|---:|---|")
+        print(f"| baseline {args.baseline} | {base:.2f} | "
+              f"{', '.join(f'{t:.1f}' for t in base_runs)} |")
+        print(f"| {args.build} | {new:.2f} | {', '.join(f'{t:.1f}' for t in new_runs)} |")
+        print(f"| ratio new / baseline | {new / base:.3f} | |")
 
 
 if __name__ == "__main__":

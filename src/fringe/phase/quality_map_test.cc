@@ -2,6 +2,7 @@
 // reliability that the unwrap module computes, bad input.
 #include "fringe/phase/quality_map.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 #include "fringe/unwrap/spatial.h"
@@ -14,8 +15,6 @@ namespace fringe {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-
-float Wrap(double x) { return static_cast<float>(x - 2 * kPi * std::nearbyint(x / (2 * kPi))); }
 
 TEST(QualityMapTest, ModulationAndModulationOverNoiseAreClosedForm) {
   QualityInputs in;
@@ -44,7 +43,7 @@ TEST(QualityMapTest, PhaseDerivativeVarianceIsOneOnARampAndLowerWhereNoisy) {
   std::normal_distribution<double> noise(0.0, 0.5);
   for (int y = 0; y < rows; ++y)
     for (int x = 0; x < cols; ++x)
-      phase(y, x) = Wrap(1.1 * x - 0.4 * y + (x >= 30 ? noise(rng) : 0));
+      phase(y, x) = static_cast<float>(WrapAngle(1.1 * x - 0.4 * y + (x >= 30 ? noise(rng) : 0)));
   QualityInputs in;
   in.phase = phase;
   QualityMapOptions options;
@@ -67,7 +66,8 @@ TEST(QualityMapTest, SecondDifferenceAgreesWithTheUnwrapModule) {
   std::mt19937_64 rng = testing::TestRng();
   std::normal_distribution<double> noise(0.0, 0.3);
   for (int y = 0; y < rows; ++y)
-    for (int x = 0; x < cols; ++x) phase(y, x) = Wrap(0.02 * x * x + 0.5 * y + noise(rng));
+    for (int x = 0; x < cols; ++x)
+      phase(y, x) = static_cast<float>(WrapAngle(0.02 * x * x + 0.5 * y + noise(rng)));
   valid(cv::Rect(10, 10, 5, 5)).setTo(0);
   QualityInputs in;
   in.phase = phase;

@@ -2,6 +2,7 @@
 // mean–variance law, thin-lens defocus of camera and projector, the pixel-grid projector,
 // gamma harmonics and the 2f ripple of phase-shift detuning (DESIGN.md §4), motion, shadows
 // and interreflection, the new built-in scenes.
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 #include "fringe/sim/scene_test_util.h"
@@ -26,8 +27,6 @@ constexpr double kPi = std::numbers::pi;
 double PixelDn(const cv::Mat& image, int x, int y) {
   return image.depth() == CV_8U ? image.at<uint8_t>(y, x) : image.at<uint16_t>(y, x);
 }
-
-double Wrap(double a) { return std::remainder(a, 2.0 * kPi); }
 
 // A narrow-field camera (f = 2000 px, 160 × 120) and an 800 × 600 projector (f = 2000 px) 60 mm
 // to its right aimed at (0, 0, 300): camera pixel ≈ projector pixel ≈ 0.15 mm at 300 mm.
@@ -203,9 +202,10 @@ TEST(Defocus, CameraModulationFollowsTheThinLens) {
       for (int x = 1; x + 1 < 160; ++x) {
         if (!Inner(a.modulation, x, y, 12)) continue;
         // Local period from the true phase gradient.
-        const double g = std::hypot(Wrap(sim.truth.phase(y, x + 1) - sim.truth.phase(y, x - 1)),
-                                    Wrap(sim.truth.phase(y + 1, x) - sim.truth.phase(y - 1, x))) /
-                         2.0;
+        const double g =
+            std::hypot(WrapAngle(sim.truth.phase(y, x + 1) - sim.truth.phase(y, x - 1)),
+                       WrapAngle(sim.truth.phase(y + 1, x) - sim.truth.phase(y - 1, x))) /
+            2.0;
         const double arg = kPi * c * g / (2.0 * kPi);
         sum_pred += 2.0 * std::cyl_bessel_j(1.0, arg) / arg;
         sum_ratio += b.modulation(y, x) / a.modulation(y, x);
@@ -351,7 +351,7 @@ TEST(Gamma, ProducesTheHarmonicErrorsOfTheDesign) {
     for (int y = 0; y < 120; ++y) {
       for (int x = 0; x < 160; ++x) {
         if (!sim.truth.lit_visible(y, x)) continue;
-        max_err = std::max(max_err, std::abs(Wrap(fit.phase(y, x) - sim.truth.phase(y, x))));
+        max_err = std::max(max_err, std::abs(WrapAngle(fit.phase(y, x) - sim.truth.phase(y, x))));
       }
     }
     SCOPED_TRACE(n);
@@ -390,7 +390,7 @@ TEST(Detuning, ShiftErrorsGiveTheTwoFRipple) {
     for (int x = 0; x < 160; ++x) {
       if (!sim.truth.lit_visible(y, x)) continue;
       phi.push_back(sim.truth.phase(y, x));
-      err.push_back(Wrap(fit.phase(y, x) - sim.truth.phase(y, x)));
+      err.push_back(WrapAngle(fit.phase(y, x) - sim.truth.phase(y, x)));
     }
   }
   const double amplitude = TwoFAmplitude(phi, err);
@@ -421,7 +421,7 @@ TEST(Detuning, ConveyorMotionGivesTheTwoFRipple) {
       const double delta =
           scale * (frame1.truth.projector_uv(y, x)[0] - sim.truth.projector_uv(y, x)[0]);
       phi.push_back(sim.truth.phase(y, x));
-      err.push_back(Wrap(fit.phase(y, x) - sim.truth.phase(y, x)) / delta);  // in units of Δ
+      err.push_back(WrapAngle(fit.phase(y, x) - sim.truth.phase(y, x)) / delta);  // in units of Δ
       delta_sum += delta;
     }
   }

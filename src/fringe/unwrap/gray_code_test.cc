@@ -1,5 +1,6 @@
 #include "fringe/unwrap/gray_code.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 
@@ -17,11 +18,6 @@ constexpr double kPi = std::numbers::pi;
 // spacing 8e-6 rad); a wrong order would be off by >= 2π.
 constexpr double kExactTolRad = 1e-4;
 constexpr float kBright = 200.0f, kDark = 40.0f;  // 8-bit grey levels of a lit / dark stripe
-
-double Wrap(double phi) {
-  double w = std::remainder(phi, 2.0 * kPi);
-  return w <= -kPi ? w + 2.0 * kPi : w;
-}
 
 // The DESIGN.md §2 Gray code, written out independently of the library: stripe
 // s = floor((u + 0.5)·2^bits / W_p), g = s ^ (s >> 1), image b shows bit (bits-1-b) of g.
@@ -72,7 +68,7 @@ WrappedLevel Wrapped(int extent, int rows, double periods) {
   level.valid = cv::Mat_<uint8_t>(rows, extent, uint8_t{1});
   for (int y = 0; y < rows; ++y) {
     for (int x = 0; x < extent; ++x) {
-      level.phase(y, x) = static_cast<float>(Wrap(2.0 * kPi * periods * x / extent));
+      level.phase(y, x) = static_cast<float>(WrapAngle(2.0 * kPi * periods * x / extent));
     }
   }
   return level;

@@ -1,6 +1,7 @@
 // Marker localisation and absolute phase per region, on closed-form images.
 #include "fringe/unwrap/marker.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 
@@ -12,8 +13,6 @@ namespace fringe {
 namespace {
 
 constexpr double kPi = std::numbers::pi;
-
-double Wrap(double x) { return x - 2 * kPi * std::nearbyint(x / (2 * kPi)); }
 
 // Value of a 2-px marker line centred on `u_m` at continuous projector column u: the fraction
 // of the pixel footprint [u - 0.5, u + 0.5] covered by [u_m - 1, u_m + 1] (pattern.h).
@@ -45,7 +44,7 @@ Synthetic MakeSynthetic(int rows, int cols, double u_m, double sigma_dn, std::mt
       const double albedo = 0.6 + 0.4 * std::sin(0.05 * x + 0.03 * y);
       const double ambient = 20 * albedo, projector = 180 * albedo;
       s.truth(y, x) = static_cast<float>(2 * kPi * periods * u / projector_width);
-      s.wrapped(y, x) = static_cast<float>(Wrap(s.truth(y, x)));
+      s.wrapped(y, x) = static_cast<float>(WrapAngle(s.truth(y, x)));
       s.offset(y, x) = static_cast<float>(ambient + projector / 2);
       s.modulation(y, x) = static_cast<float>(projector / 2);
       s.marker(y, x) = static_cast<float>(ambient + projector * MarkerValue(u, u_m) + noise(*rng));

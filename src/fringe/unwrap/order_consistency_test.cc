@@ -1,5 +1,6 @@
 #include "fringe/unwrap/order_consistency.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 #include "fringe/unwrap/temporal.h"
@@ -19,11 +20,6 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
-
-double Wrap(double phi) {
-  double w = std::remainder(phi, 2.0 * kPi);
-  return w <= -kPi ? w + 2.0 * kPi : w;
-}
 
 using Surface = std::function<double(int x, int y)>;
 
@@ -173,8 +169,8 @@ TEST(RepairFringeOrders, ReducesTheTemporalFailureRateTenfold) {
   levels[1].phase = phi1.clone();
   for (int y = 0; y < kRows; ++y) {
     for (int x = 0; x < kCols; ++x) {
-      levels[0].phase(y, x) = static_cast<float>(Wrap(phi0(y, x)));
-      levels[1].phase(y, x) = static_cast<float>(Wrap(phi1(y, x)));
+      levels[0].phase(y, x) = static_cast<float>(WrapAngle(phi0(y, x)));
+      levels[1].phase(y, x) = static_cast<float>(WrapAngle(phi1(y, x)));
     }
   }
   UnwrappedPhase out = UnwrapHierarchical(levels);

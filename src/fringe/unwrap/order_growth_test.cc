@@ -1,5 +1,6 @@
 #include "fringe/unwrap/order_growth.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 
@@ -9,10 +10,6 @@
 
 namespace fringe {
 namespace {
-
-constexpr double kTwoPi = 2.0 * std::numbers::pi;
-
-float Wrap(double phi) { return static_cast<float>(phi - kTwoPi * std::round(phi / kTwoPi)); }
 
 // True absolute phase of a tilted, curved surface: 0.6 rad/px along x like dense fringes.
 double Truth(int y, int x, double step_at = 1e9, double step = 0.0) {
@@ -37,7 +34,7 @@ Maps MakeMaps(
   for (int y = 0; y < 80; ++y) {
     for (int x = 0; x < 100; ++x) {
       const double phi = Truth(y, x, step_at, step) + noise(*rng);
-      m.wrapped(y, x) = Wrap(phi);
+      m.wrapped(y, x) = static_cast<float>(WrapAngle(phi));
       m.wrapped_valid(y, x) = 1;
       const bool known = x < band0 || x >= band1;
       m.valid(y, x) = known;

@@ -1,5 +1,6 @@
 #include "fringe/unwrap/order_outliers.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 
@@ -10,8 +11,6 @@
 
 namespace fringe {
 namespace {
-
-constexpr float kTwoPi = static_cast<float>(2.0 * std::numbers::pi);
 
 // A smooth absolute phase: a tilted, gently curved surface (0.6 rad/pixel along x, like
 // dense fringes), with phase noise sigma.
@@ -45,7 +44,7 @@ TEST(OrderOutliersTest, ErrorsAtTheEdgeOfTheValidRegionAreRemoved) {
     for (int x = 32; x < 64; ++x) valid(y, x) = 0, phase(y, x) = NAN;
   // Order errors: single pixels at the edge, a 2-pixel cluster, one deep inside.
   const std::vector<cv::Point> errors = {{31, 10}, {31, 40}, {30, 40}, {15, 20}, {0, 0}};
-  for (const cv::Point& p : errors) phase(p) += kTwoPi * (p.y % 2 ? 1 : -2);
+  for (const cv::Point& p : errors) phase(p) += kTwoPiF * (p.y % 2 ? 1 : -2);
   const long removed = RemoveOrderOutliers(&phase, &valid);
   EXPECT_EQ(removed, static_cast<long>(errors.size()));
   for (const cv::Point& p : errors) {
@@ -56,7 +55,7 @@ TEST(OrderOutliersTest, ErrorsAtTheEdgeOfTheValidRegionAreRemoved) {
 
 TEST(OrderOutliersTest, GenuineStepsSurvive) {
   auto rng = testing::TestRng();
-  for (const float step : {2.3f, 5.0f, kTwoPi, -9.0f}) {
+  for (const float step : {2.3f, 5.0f, kTwoPiF, -9.0f}) {
     cv::Mat_<float> phase = SmoothPhase(64, 64, 0.05, &rng);
     for (int y = 0; y < 64; ++y)
       for (int x = 0; x < 64; ++x)
@@ -91,7 +90,7 @@ TEST(OrderOutliersTest, ListEqualsMask) {
   auto rng = testing::TestRng();
   cv::Mat_<float> phase = SmoothPhase(64, 80, 0.05, &rng);
   cv::Mat_<uint8_t> valid(phase.size(), uint8_t{1});
-  for (int y = 10; y < 22; y += 3) phase(y, 0) += kTwoPi;  // isolated order errors, edge
+  for (int y = 10; y < 22; y += 3) phase(y, 0) += kTwoPiF;  // isolated order errors, edge
   for (int y = 30; y < 50; ++y)
     for (int x = 30; x < 50; ++x) valid(y, x) = 0;  // a hole with a 1-pixel island inside
   valid(40, 40) = 1;

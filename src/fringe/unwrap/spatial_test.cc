@@ -2,6 +2,7 @@
 // each: residues, reliability, regions, bad input.
 #include "fringe/unwrap/spatial.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 #include "fringe/unwrap/spatial_reference.h"
@@ -23,8 +24,6 @@ namespace {
 
 constexpr double kPi = std::numbers::pi;
 
-double Wrap(double x) { return x - 2 * kPi * std::nearbyint(x / (2 * kPi)); }
-
 // MATLAB's peaks surface scaled to `amplitude` radians over a rows×cols grid: smooth, with
 // steep slopes (up to ~1.2 rad/px at amplitude 60 on 128×128) and both signs of curvature.
 cv::Mat_<float> Peaks(int rows, int cols, double amplitude) {
@@ -45,7 +44,7 @@ cv::Mat_<float> WrapMap(const cv::Mat_<float>& truth, double noise_rad, std::mt1
   std::normal_distribution<double> noise(0.0, noise_rad);
   cv::Mat_<float> w(truth.size());
   for (int i = 0; i < static_cast<int>(truth.total()); ++i) {
-    w(i) = static_cast<float>(Wrap(truth(i) + (noise_rad > 0 ? noise(*rng) : 0.0)));
+    w(i) = static_cast<float>(WrapAngle(truth(i) + (noise_rad > 0 ? noise(*rng) : 0.0)));
   }
   return w;
 }
@@ -71,8 +70,8 @@ Score ScoreResult(const SpatialUnwrapResult& r,
     }
     ++s.valid;
     ++orders[r.labels(i)][std::lround((r.phase(i) - truth(i)) / (2 * kPi))];
-    s.max_congruence_error = std::max(s.max_congruence_error,
-                                      std::abs(Wrap(static_cast<double>(r.phase(i)) - wrapped(i))));
+    s.max_congruence_error = std::max(
+        s.max_congruence_error, std::abs(WrapAngle(static_cast<double>(r.phase(i)) - wrapped(i))));
   }
   long good = 0;
   for (int l = 1; l <= r.regions; ++l) {
@@ -134,7 +133,7 @@ TEST_P(EveryMethod, IslandsAreUnwrappedOnTheirOwnAndNothingCrossesTheMask) {
   for (int y = 0; y < rows; ++y) {
     for (int x = 0; x < cols; ++x) {
       truth(y, x) = static_cast<float>(0.5 * x + 0.3 * y + (x >= 30 ? 0.9 * 2 * kPi + kPi / 2 : 0));
-      wrapped(y, x) = static_cast<float>(Wrap(truth(y, x)));
+      wrapped(y, x) = static_cast<float>(WrapAngle(truth(y, x)));
       if (x >= 27 && x < 30) {
         valid(y, x) = 0;
         wrapped(y, x) = static_cast<float>(garbage(rng));
@@ -180,7 +179,7 @@ TEST_P(EveryMethod, DegenerateShapesUnwrapAlongTheirOnlyAxis) {
     cv::Mat_<float> truth(size), wrapped(size);
     for (int i = 0; i < size.area(); ++i) {
       truth(i) = static_cast<float>(1.3 * i);
-      wrapped(i) = static_cast<float>(Wrap(truth(i)));
+      wrapped(i) = static_cast<float>(WrapAngle(truth(i)));
     }
     SpatialUnwrapOptions options;
     options.method = GetParam();
@@ -345,8 +344,8 @@ TEST(SpatialTest, ReliabilityOfARampIsMaximalAndFallsWithCurvature) {
   cv::Mat_<float> ramp(8, 8), bowl(8, 8);
   for (int y = 0; y < 8; ++y) {
     for (int x = 0; x < 8; ++x) {
-      ramp(y, x) = static_cast<float>(Wrap(1.3 * x - 0.7 * y));
-      bowl(y, x) = static_cast<float>(Wrap(0.1 * (x * x)));
+      ramp(y, x) = static_cast<float>(WrapAngle(1.3 * x - 0.7 * y));
+      bowl(y, x) = static_cast<float>(WrapAngle(0.1 * (x * x)));
     }
   }
   const cv::Mat_<float> r = SecondDifferenceReliability(ramp, cv::Mat());
@@ -385,7 +384,7 @@ TEST(SpatialTest, QualityGuidesAroundAScratch) {
   std::mt19937_64 rng = testing::TestRng();
   cv::Mat_<float> wrapped = WrapMap(truth, 0.0, &rng);
   for (int y = 0; y < 20; ++y) {
-    wrapped(y, 20) = static_cast<float>(Wrap(truth(y, 20) + kPi));  // as wrong as can be
+    wrapped(y, 20) = static_cast<float>(WrapAngle(truth(y, 20) + kPi));  // as wrong as can be
     quality(y, 20) = 0.0f;
   }
   auto wrong = [&](SpatialMethod method) {

@@ -1,5 +1,6 @@
 #include "fringe/unwrap/temporal.h"
 
+#include "fringe/core/angles.h"
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
 
@@ -19,11 +20,6 @@ constexpr double kPi = std::numbers::pi;
 // float spacing is 3e-5 rad; any wrong order would be off by >= 2π.
 constexpr double kExactTolRad = 1e-3;
 
-double Wrap(double phi) {
-  double w = std::remainder(phi, 2.0 * kPi);  // [-π, π]
-  return w <= -kPi ? w + 2.0 * kPi : w;
-}
-
 // Projector column seen by camera pixel (x, y): u = x + a sub-pixel offset per row, so that
 // u spans [0, W_p) with W_p = cols (the coarsest 1-period phase spans [0, 2π)).
 double Column(int x, int y, int rows) { return x + 0.9 * y / std::max(1, rows - 1); }
@@ -40,7 +36,7 @@ WrappedLevel MakeLevel(
     for (int x = 0; x < cols; ++x) {
       double phi = 2.0 * kPi * periods * Column(x, y, rows) / cols;
       if (noise_rad > 0) phi += noise(*rng);
-      level.phase(y, x) = static_cast<float>(Wrap(phi));
+      level.phase(y, x) = static_cast<float>(WrapAngle(phi));
     }
   }
   return level;
@@ -146,8 +142,8 @@ TEST(UnwrapHierarchicalLaw, FailureRateFollowsTemporalUnwrappingLaw) {
       for (int x = 0; x < kCols; ++x) {
         const double phi0 = phase0(rng);
         truth(y, x) = pt.ratio * phi0;
-        coarse.phase(y, x) = static_cast<float>(Wrap(phi0 + noise(rng)));
-        fine.phase(y, x) = static_cast<float>(Wrap(pt.ratio * phi0 + noise(rng)));
+        coarse.phase(y, x) = static_cast<float>(WrapAngle(phi0 + noise(rng)));
+        fine.phase(y, x) = static_cast<float>(WrapAngle(pt.ratio * phi0 + noise(rng)));
       }
     }
     const WrappedLevel levels[] = {coarse, fine};
@@ -195,7 +191,7 @@ TEST(UnwrapHierarchical, OrderMarginMeasuresTheWorstRoundingAndCanInvalidate) {
   constexpr int kCols = 256, kRows = 4;
   std::vector<WrappedLevel> levels = {MakeLevel(1, kCols, kRows), MakeLevel(16, kCols, kRows)};
   // Move the fine phase of one pixel by 0.8π: the rounding argument moves by 0.4 cycles.
-  levels[1].phase(2, 100) = static_cast<float>(Wrap(levels[1].phase(2, 100) - 0.8 * kPi));
+  levels[1].phase(2, 100) = static_cast<float>(WrapAngle(levels[1].phase(2, 100) - 0.8 * kPi));
   const UnwrappedPhase out = UnwrapHierarchical(levels);
   EXPECT_NEAR(out.order_margin(2, 100), 0.1, 1e-4);  // float rounding of a 16-cycle argument
   EXPECT_GE(out.order_margin(2, 101), 0.49);
