@@ -2,13 +2,17 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
+#include "fringe/io/json_util.h"
 
 #include <Eigen/Geometry>
 #include <nlohmann/json.hpp>
 
 #include <cmath>
+#include <cstdint>
 #include <fstream>
 #include <iterator>
+#include <limits>
+#include <vector>
 
 namespace fringe {
 namespace {
@@ -246,6 +250,93 @@ TEST(CalibrationIoTest, NonFiniteEntriesElsewhereAreNamed) {
   j["note"] = "NaN Infinity 1e999";
   WriteText(dir / "calibration.json", j.dump());
   EXPECT_EQ(ReadCalibration(dir / "calibration.json").camera.width, 1280);
+}
+
+// ---- The shared getters of io/json_util.h (every reader's wording) ------------------------
+
+TEST(JsonUtilTest, AsIntAcceptsIntegersWithinTheIntRange) {
+  using io_internal::AsInt;
+  EXPECT_EQ(AsInt(json(160), "f.json: width"), 160);
+  EXPECT_EQ(AsInt(json(160.0), "f.json: width"), 160);
+  EXPECT_EQ(AsInt(json(-1000000000), "f.json: width"), -1000000000);
+  EXPECT_EQ(AsInt(json(1000000000), "f.json: width"), 1000000000);
+  EXPECT_THROW_MSG(AsInt(json(1000000001), "f.json: width"),
+                   FormatError,
+                   "f.json: width: must be within [-1000000000, 1000000000] (got number "
+                   "1000000001)");
+  EXPECT_THROW_MSG(AsInt(json(-3000000000L), "f.json: width"),
+                   FormatError,
+                   "f.json: width: must be within [-1000000000, 1000000000] (got number "
+                   "-3000000000)");
+  // Above LONG_MAX: as a long it would wrap to -1.
+  EXPECT_THROW_MSG(AsInt(json(std::numeric_limits<uint64_t>::max()), "f.json: width"),
+                   FormatError,
+                   "f.json: width: must be within [-1000000000, 1000000000] (got number "
+                   "18446744073709551615)");
+  EXPECT_THROW_MSG(AsInt(json(1.5), "f.json: width"),
+                   FormatError,
+                   "f.json: width: expected an integer (got number 1.5)");
+  EXPECT_THROW_MSG(AsInt(json("160"), "f.json: width"),
+                   FormatError,
+                   "f.json: width: expected an integer (got string \"160\")");
+}
+
+TEST(JsonUtilTest, AsUInt64KeepsAll64BitsAndRefusesNegativesAndFloats) {
+  using io_internal::AsUInt64;
+  EXPECT_EQ(AsUInt64(json(0), "f.json: seed"), 0u);
+  EXPECT_EQ(AsUInt64(json(0xfedcba9876543210ULL), "f.json: seed"), 0xfedcba9876543210ULL);
+  EXPECT_EQ(AsUInt64(json::parse("18446744073709551615"), "f.json: seed"),
+            std::numeric_limits<uint64_t>::max());
+  EXPECT_THROW_MSG(AsUInt64(json(-1), "f.json: seed"),
+                   FormatError,
+                   "f.json: seed: expected an integer >= 0 (got number -1)");
+  EXPECT_THROW_MSG(AsUInt64(json(5.0), "f.json: seed"),
+                   FormatError,
+                   "f.json: seed: expected an integer >= 0 (got number 5.0)");
+  EXPECT_THROW_MSG(AsUInt64(json("5"), "f.json: seed"),
+                   FormatError,
+                   "f.json: seed: expected an integer >= 0 (got string \"5\")");
+}
+
+TEST(JsonUtilTest, AsNumbersReadsFiniteNumbersOfAnyCount) {
+  using io_internal::AsNumbers;
+  EXPECT_EQ(AsNumbers(json::array(), "f.json: d"), std::vector<double>{});
+  EXPECT_EQ(AsNumbers(json::parse("[1, 2.5, -3]"), "f.json: d"),
+            (std::vector<double>{1.0, 2.5, -3.0}));
+  EXPECT_THROW_MSG(AsNumbers(json::object(), "f.json: d"),
+                   FormatError,
+                   "f.json: d: expected an array (got object)");
+  EXPECT_THROW_MSG(AsNumbers(json::parse("[1, null]"), "f.json: d"),
+                   FormatError,
+                   "f.json: d[1]: expected a number (got null)");
+}
+
+TEST(JsonUtilTest, FiniteNumberOrFallsBackOnlyWhenTheKeyIsAbsent) {
+  using io_internal::FiniteNumberOr;
+  const json object = json::parse(R"({"gain": 2.5, "zero": 0, "bad": null})");
+  EXPECT_EQ(FiniteNumberOr(object, "gain", "f.json:", 1.0), 2.5);
+  EXPECT_EQ(FiniteNumberOr(object, "zero", "f.json:", 1.0), 0.0);
+  EXPECT_EQ(FiniteNumberOr(object, "absent", "f.json:", 1.0), 1.0);
+  EXPECT_THROW_MSG(FiniteNumberOr(object, "bad", "f.json:", 1.0),
+                   FormatError,
+                   "f.json: bad: expected a number (got null)");
+}
+
+TEST(JsonUtilTest, RejectNonFiniteLiteralsNamesTheFirstOneAnywhere) {
+  using io_internal::ReadJsonFile;
+  using io_internal::RejectNonFiniteLiterals;
+  const auto path = testing::TempDir() / "f.json";
+  WriteText(path, R"({"z": 1e999, "a": {"b": [1, NaN]}, "note": "NaN Infinity"})");
+  EXPECT_THROW_MSG(RejectNonFiniteLiterals(ReadJsonFile(path), path.string() + ":"),
+                   FormatError,
+                   "f.json: a.b[1]: must be finite (got NaN)");
+  WriteText(path, R"({"a": [{"b": 2}, {"c": -Infinity}]})");
+  EXPECT_THROW_MSG(RejectNonFiniteLiterals(ReadJsonFile(path), path.string() + ":"),
+                   FormatError,
+                   "f.json: a[1].c: must be finite (got -inf)");
+  // Words inside strings are text, not numbers.
+  WriteText(path, R"({"a": [1, 2.5], "note": "NaN Infinity 1e999"})");
+  EXPECT_NO_THROW(RejectNonFiniteLiterals(ReadJsonFile(path), path.string() + ":"));
 }
 
 TEST(CalibrationIoTest, IntrinsicsMustBeUpperTriangularWithUnitCorner) {

@@ -223,6 +223,27 @@ long AsInteger(const json& value, const std::string& name) {
   FRINGE_THROW(FormatError) << name << ": expected an integer (got " << Describe(value) << ")";
 }
 
+int AsInt(const json& value, const std::string& name) {
+  // AsInteger's long would wrap an unsigned literal above LONG_MAX: refuse those first.
+  const bool huge =
+      value.is_number_unsigned() && value.get<uint64_t>() > static_cast<uint64_t>(kMaxIntMagnitude);
+  const long x = huge ? kMaxIntMagnitude + 1 : AsInteger(value, name);
+  if (x < -kMaxIntMagnitude || x > kMaxIntMagnitude) {
+    FRINGE_THROW(FormatError) << name << ": must be within [" << -kMaxIntMagnitude << ", "
+                              << kMaxIntMagnitude << "] (got " << Describe(value) << ")";
+  }
+  return static_cast<int>(x);
+}
+
+uint64_t AsUInt64(const json& value, const std::string& name) {
+  // The parser stores every literal >= 0 as unsigned; a json built in code may hold a signed one.
+  if (value.is_number_unsigned()) return value.get<uint64_t>();
+  if (value.is_number_integer() && value.get<int64_t>() >= 0) {
+    return static_cast<uint64_t>(value.get<int64_t>());
+  }
+  FRINGE_THROW(FormatError) << name << ": expected an integer >= 0 (got " << Describe(value) << ")";
+}
+
 std::string AsString(const json& value, const std::string& name) {
   if (!value.is_string()) {
     FRINGE_THROW(FormatError) << name << ": expected a string (got " << Describe(value) << ")";
@@ -235,6 +256,35 @@ bool AsBool(const json& value, const std::string& name) {
     FRINGE_THROW(FormatError) << name << ": expected true or false (got " << Describe(value) << ")";
   }
   return value.get<bool>();
+}
+
+std::vector<double> AsNumbers(const json& value, const std::string& name) {
+  ExpectArray(value, name);
+  std::vector<double> out(value.size());
+  for (std::size_t i = 0; i < value.size(); ++i)
+    out[i] = AsFiniteNumber(value[i], IndexName(name, i));
+  return out;
+}
+
+double FiniteNumberOr(const json& object,
+                      std::string_view key,
+                      const std::string& parent,
+                      double fallback) {
+  const json* value = Find(object, key);
+  return value == nullptr ? fallback : AsFiniteNumber(*value, KeyName(parent, key));
+}
+
+void RejectNonFiniteLiterals(const json& value, const std::string& name) {
+  if (std::string spelled; IsNonFiniteLiteral(value, &spelled)) {
+    FRINGE_THROW(FormatError) << name << ": must be finite (got " << spelled << ")";
+  }
+  if (value.is_object()) {
+    for (const auto& [key, member] : value.items())
+      RejectNonFiniteLiterals(member, KeyName(name, key));
+  } else if (value.is_array()) {
+    for (std::size_t i = 0; i < value.size(); ++i)
+      RejectNonFiniteLiterals(value[i], IndexName(name, i));
+  }
 }
 
 Eigen::Matrix3d AsMatrix3(const json& value, const std::string& name) {

@@ -61,8 +61,31 @@ const nlohmann::json* Find(const nlohmann::json& object, std::string_view key);
 double AsFiniteNumber(const nlohmann::json& value, const std::string& name);
 /// An integer; a float with an integral value is accepted.
 long AsInteger(const nlohmann::json& value, const std::string& name);
+/// Largest magnitude AsInt accepts: an int with room for sums and products of a few fields.
+inline constexpr long kMaxIntMagnitude = 1'000'000'000;
+/// An integer for an `int` field: AsInteger within ±kMaxIntMagnitude, else
+/// "<name>: must be within [-1000000000, 1000000000] (got number 3000000000)".
+int AsInt(const nlohmann::json& value, const std::string& name);
+/// A JSON integer >= 0 with all 64 bits (a random seed); "<name>: expected an integer >= 0
+/// (got number -1)". A float (5.0) is refused: a double cannot hold every 64-bit value.
+uint64_t AsUInt64(const nlohmann::json& value, const std::string& name);
 std::string AsString(const nlohmann::json& value, const std::string& name);
 bool AsBool(const nlohmann::json& value, const std::string& name);
+
+/// An array of finite numbers, any length.
+std::vector<double> AsNumbers(const nlohmann::json& value, const std::string& name);
+
+/// The finite number at `key` of the object named `parent`, or `fallback` when the key is
+/// absent (for optional keys with a documented default).
+double FiniteNumberOr(const nlohmann::json& object,
+                      std::string_view key,
+                      const std::string& parent,
+                      double fallback);
+
+/// Throws "<name>: must be finite (got NaN)", naming the first non-finite literal (see
+/// IsNonFiniteLiteral) anywhere inside `value` (named `name`), object keys in sorted order.
+/// For documents that refuse NaN and infinity even under keys their reader ignores.
+void RejectNonFiniteLiterals(const nlohmann::json& value, const std::string& name);
 
 /// A 3×3 matrix written row by row as [[a, b, c], [d, e, f], [g, h, i]], all finite.
 Eigen::Matrix3d AsMatrix3(const nlohmann::json& value, const std::string& name);
