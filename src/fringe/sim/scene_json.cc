@@ -1,6 +1,7 @@
 // fringe-scene/1 reading and writing (docs/simulation.md). The checks and their wording are
-// the strict ones of io/json_util.h; every message names the file and the key path
-// ("scene.json: objects[2].kind: unknown kind ...").
+// the shared ones of io/json_util.h; every message names the file and the key path
+// ("scene.json: objects[2].kind: unknown kind ..."). Unlike calibration.json, a scene refuses
+// NaN and infinity anywhere, also under keys it ignores.
 #include "fringe/core/error.h"
 #include "fringe/io/calibration_io.h"
 #include "fringe/io/float_tiff.h"
@@ -16,10 +17,21 @@ namespace fringe {
 namespace {
 
 using Json = nlohmann::json;
+using io_internal::AsBool;
+using io_internal::AsFiniteNumber;
+using io_internal::AsInt;
+using io_internal::AsMatrix3;
+using io_internal::AsNumbers;
+using io_internal::AsString;
+using io_internal::AsUInt64;
+using io_internal::AsVector3;
+using io_internal::ExpectArray;
+using io_internal::ExpectObject;
 using io_internal::Find;
+using io_internal::FiniteNumberOr;
 using io_internal::IndexName;
 using io_internal::KeyName;
-namespace strict = io_internal::strict;
+using io_internal::Require;
 
 constexpr const char* kSceneFormat = "fringe-scene/1";
 
@@ -37,19 +49,19 @@ constexpr const char* kSceneFormat = "fringe-scene/1";
   Throw(KeyName(parent, why.substr(0, colon)), why.substr(colon + 2));
 }
 
-// The member `key` of `object` (named `parent`), read by `read` (e.g. strict::Number).
+// The member `key` of `object` (named `parent`), read by `read` (e.g. AsFiniteNumber).
 template <typename Read>
 auto Required(const Json& object, std::string_view key, const std::string& parent, Read read) {
-  return read(strict::Member(object, key, parent), KeyName(parent, key));
+  return read(Require(object, key, parent), KeyName(parent, key));
 }
 
 PinholeModel ReadDevice(const Json& j, const std::string& name) {
-  strict::Object(j, name);
+  ExpectObject(j, name);
   PinholeModel d;
-  d.width = Required(j, "width", name, strict::Int);
-  d.height = Required(j, "height", name, strict::Int);
-  d.K = Required(j, "K", name, strict::Matrix3);
-  if (const Json* dist = Find(j, "dist")) d.dist = strict::Numbers(*dist, KeyName(name, "dist"));
+  d.width = Required(j, "width", name, AsInt);
+  d.height = Required(j, "height", name, AsInt);
+  d.K = Required(j, "K", name, AsMatrix3);
+  if (const Json* dist = Find(j, "dist")) d.dist = AsNumbers(*dist, KeyName(name, "dist"));
   return d;
 }
 
@@ -71,21 +83,21 @@ Json DeviceJson(const PinholeModel& d, const std::string& name) {
 }
 
 Calibration ReadCalibrationObject(const Json& j, const std::string& name) {
-  strict::Object(j, name);
+  ExpectObject(j, name);
   if (const Json* format = Find(j, "format")) {
-    const std::string value = strict::String(*format, KeyName(name, "format"));
+    const std::string value = AsString(*format, KeyName(name, "format"));
     if (value != "fringe-calibration/1") {
       Throw(KeyName(name, "format"),
             "unsupported format \"" + value + "\" (expected fringe-calibration/1)");
     }
   }
   if (const Json* units = Find(j, "units")) {
-    const std::string value = strict::String(*units, KeyName(name, "units"));
+    const std::string value = AsString(*units, KeyName(name, "units"));
     if (value != "mm") Throw(KeyName(name, "units"), "expected \"mm\" (got \"" + value + "\")");
   }
   Calibration c;
   if (const Json* model = Find(j, "model")) {
-    const std::string value = strict::String(*model, KeyName(name, "model"));
+    const std::string value = AsString(*model, KeyName(name, "model"));
     if (value == "telecentric-projector") {
       c.projector_lens = ProjectorLens::kTelecentric;
     } else if (value != "pinhole") {
@@ -93,10 +105,10 @@ Calibration ReadCalibrationObject(const Json& j, const std::string& name) {
             "unknown model \"" + value + "\" (expected pinhole or telecentric-projector)");
     }
   }
-  c.camera = ReadDevice(strict::Member(j, "camera", name), KeyName(name, "camera"));
-  c.projector = ReadDevice(strict::Member(j, "projector", name), KeyName(name, "projector"));
-  c.R = Required(j, "R", name, strict::Matrix3);
-  c.T = Required(j, "T", name, strict::Vector3);
+  c.camera = ReadDevice(Require(j, "camera", name), KeyName(name, "camera"));
+  c.projector = ReadDevice(Require(j, "projector", name), KeyName(name, "projector"));
+  c.R = Required(j, "R", name, AsMatrix3);
+  c.T = Required(j, "T", name, AsVector3);
   return c;
 }
 
@@ -150,52 +162,53 @@ Primitive ReadPrimitive(const Json& j,
                         const std::string& objects,
                         const std::filesystem::path& base) {
   const std::string name = IndexName(objects, index);
-  strict::Object(j, name);
+  ExpectObject(j, name);
   Primitive p;
-  p.kind = ParseKind(Required(j, "kind", name, strict::String), KeyName(name, "kind"));
+  p.kind = ParseKind(Required(j, "kind", name, AsString), KeyName(name, "kind"));
   if (const Json* object_name = Find(j, "name")) {
-    p.name = strict::String(*object_name, KeyName(name, "name"));
+    p.name = AsString(*object_name, KeyName(name, "name"));
   } else {
     p.name = std::string(ToString(p.kind)) + "_" + std::to_string(index);
   }
-  p.center = Required(j, "center", name, strict::Vector3);
-  p.albedo = strict::NumberOr(j, "albedo", name, p.albedo);
+  p.center = Required(j, "center", name, AsVector3);
+  p.albedo = FiniteNumberOr(j, "albedo", name, p.albedo);
   switch (p.kind) {
     case PrimitiveKind::kPlane:
-      p.normal = Required(j, "normal", name, strict::Vector3);
-      p.half_size = strict::NumberOr(j, "half_size", name, 0.0);
+      p.normal = Required(j, "normal", name, AsVector3);
+      p.half_size = FiniteNumberOr(j, "half_size", name, 0.0);
       break;
     case PrimitiveKind::kSphere:
-      p.radius = Required(j, "radius", name, strict::Number);
+      p.radius = Required(j, "radius", name, AsFiniteNumber);
       break;
     case PrimitiveKind::kBox:
-      p.size = Required(j, "size", name, strict::Vector3);
+      p.size = Required(j, "size", name, AsVector3);
       break;
     case PrimitiveKind::kMesh: {
-      const std::string file = Required(j, "file", name, strict::String);
+      const std::string file = Required(j, "file", name, AsString);
       p.mesh_file = file;
       try {
         p.mesh = std::make_shared<TriangleMesh>(ReadMesh(Resolve(base, file)));
       } catch (const Error& e) {
         Throw(KeyName(name, "file"), e.what());
       }
-      p.scale = strict::NumberOr(j, "scale", name, p.scale);
+      p.scale = FiniteNumberOr(j, "scale", name, p.scale);
       break;
     }
   }
   if (const Json* rotation = Find(j, "rotation")) {
-    p.rotation = strict::Matrix3(*rotation, KeyName(name, "rotation"));
+    p.rotation = AsMatrix3(*rotation, KeyName(name, "rotation"));
   }
   if (const Json* texture = Find(j, "texture")) {
     const std::string texture_name = KeyName(name, "texture");
-    const Json& t = strict::Object(*texture, texture_name);
-    const std::string file = Required(t, "file", texture_name, strict::String);
+    const Json& t = *texture;
+    ExpectObject(t, texture_name);
+    const std::string file = Required(t, "file", texture_name, AsString);
     p.texture_file = file;
     p.texture = ReadTexture(Resolve(base, file), KeyName(texture_name, "file"));
-    p.texture_size_mm = strict::NumberOr(t, "size_mm", texture_name, p.texture_size_mm);
+    p.texture_size_mm = FiniteNumberOr(t, "size_mm", texture_name, p.texture_size_mm);
   }
-  p.specular = strict::NumberOr(j, "specular", name, p.specular);
-  p.shininess = strict::NumberOr(j, "shininess", name, p.shininess);
+  p.specular = FiniteNumberOr(j, "specular", name, p.specular);
+  p.shininess = FiniteNumberOr(j, "shininess", name, p.shininess);
   std::string why;
   if (!p.IsValid(&why)) ThrowReason(name, why);
   return p;
@@ -203,38 +216,38 @@ Primitive ReadPrimitive(const Json& j,
 
 // The optional top-level sections; `root` names the document ("scene.json:").
 
-void ReadIllumination(const Json& j, const std::string& root, IlluminationOptions* l) {
+void ReadIllumination(const Json& o, const std::string& root, IlluminationOptions* l) {
   const std::string name = KeyName(root, "illumination");
-  const Json& o = strict::Object(j, name);
-  l->projector_dn = strict::NumberOr(o, "projector_dn", name, l->projector_dn);
-  l->ambient_dn = strict::NumberOr(o, "ambient_dn", name, l->ambient_dn);
-  l->black_level = strict::NumberOr(o, "black_level", name, l->black_level);
+  ExpectObject(o, name);
+  l->projector_dn = FiniteNumberOr(o, "projector_dn", name, l->projector_dn);
+  l->ambient_dn = FiniteNumberOr(o, "ambient_dn", name, l->ambient_dn);
+  l->black_level = FiniteNumberOr(o, "black_level", name, l->black_level);
   if (const Json* f = Find(o, "inverse_square_falloff")) {
-    l->inverse_square_falloff = strict::Bool(*f, KeyName(name, "inverse_square_falloff"));
+    l->inverse_square_falloff = AsBool(*f, KeyName(name, "inverse_square_falloff"));
   }
   l->reference_distance_mm =
-      strict::NumberOr(o, "reference_distance_mm", name, l->reference_distance_mm);
+      FiniteNumberOr(o, "reference_distance_mm", name, l->reference_distance_mm);
   if (const Json* f = Find(o, "interreflection")) {
-    l->interreflection = strict::Bool(*f, KeyName(name, "interreflection"));
+    l->interreflection = AsBool(*f, KeyName(name, "interreflection"));
   }
   if (const Json* f = Find(o, "interreflection_samples")) {
-    l->interreflection_samples = strict::Int(*f, KeyName(name, "interreflection_samples"));
+    l->interreflection_samples = AsInt(*f, KeyName(name, "interreflection_samples"));
   }
   std::string why;
   if (!l->IsValid(&why)) ThrowReason(root, why);
 }
 
-void ReadSensor(const Json& j, const std::string& root, SensorOptions* s) {
+void ReadSensor(const Json& o, const std::string& root, SensorOptions* s) {
   const std::string name = KeyName(root, "sensor");
-  const Json& o = strict::Object(j, name);
+  ExpectObject(o, name);
   if (const Json* f = Find(o, "bit_depth")) {
-    s->bit_depth = strict::Int(*f, KeyName(name, "bit_depth"));
+    s->bit_depth = AsInt(*f, KeyName(name, "bit_depth"));
   }
-  s->noise_sigma_dn = strict::NumberOr(o, "noise_sigma_dn", name, s->noise_sigma_dn);
-  s->gain = strict::NumberOr(o, "gain", name, s->gain);
-  if (const Json* f = Find(o, "seed")) s->seed = strict::UInt64(*f, KeyName(name, "seed"));
+  s->noise_sigma_dn = FiniteNumberOr(o, "noise_sigma_dn", name, s->noise_sigma_dn);
+  s->gain = FiniteNumberOr(o, "gain", name, s->gain);
+  if (const Json* f = Find(o, "seed")) s->seed = AsUInt64(*f, KeyName(name, "seed"));
   if (const Json* f = Find(o, "noise_model")) {
-    const std::string model = strict::String(*f, KeyName(name, "noise_model"));
+    const std::string model = AsString(*f, KeyName(name, "noise_model"));
     if (model == "gaussian") {
       s->noise_model = NoiseModel::kGaussian;
     } else if (model == "physical") {
@@ -244,35 +257,35 @@ void ReadSensor(const Json& j, const std::string& root, SensorOptions* s) {
             "unknown model \"" + model + "\" (expected gaussian or physical)");
     }
   }
-  s->full_well_e = strict::NumberOr(o, "full_well_e", name, s->full_well_e);
-  s->read_noise_e = strict::NumberOr(o, "read_noise_e", name, s->read_noise_e);
-  s->exposure = strict::NumberOr(o, "exposure", name, s->exposure);
-  s->response_gamma = strict::NumberOr(o, "response_gamma", name, s->response_gamma);
+  s->full_well_e = FiniteNumberOr(o, "full_well_e", name, s->full_well_e);
+  s->read_noise_e = FiniteNumberOr(o, "read_noise_e", name, s->read_noise_e);
+  s->exposure = FiniteNumberOr(o, "exposure", name, s->exposure);
+  s->response_gamma = FiniteNumberOr(o, "response_gamma", name, s->response_gamma);
   std::string why;
   if (!s->IsValid(&why)) ThrowReason(root, why);
 }
 
-void ReadCamera(const Json& j, const std::string& root, CameraOptions* c) {
+void ReadCamera(const Json& o, const std::string& root, CameraOptions* c) {
   const std::string name = KeyName(root, "camera");
-  const Json& o = strict::Object(j, name);
+  ExpectObject(o, name);
   if (const Json* f = Find(o, "samples_per_pixel")) {
-    c->samples_per_pixel = strict::Int(*f, KeyName(name, "samples_per_pixel"));
+    c->samples_per_pixel = AsInt(*f, KeyName(name, "samples_per_pixel"));
   }
   if (const Json* f = Find(o, "integrate_pixel_area")) {
-    c->integrate_pixel_area = strict::Bool(*f, KeyName(name, "integrate_pixel_area"));
+    c->integrate_pixel_area = AsBool(*f, KeyName(name, "integrate_pixel_area"));
   }
-  c->f_number = strict::NumberOr(o, "f_number", name, c->f_number);
-  c->focus_distance_mm = strict::NumberOr(o, "focus_distance_mm", name, c->focus_distance_mm);
-  c->pixel_pitch_um = strict::NumberOr(o, "pixel_pitch_um", name, c->pixel_pitch_um);
+  c->f_number = FiniteNumberOr(o, "f_number", name, c->f_number);
+  c->focus_distance_mm = FiniteNumberOr(o, "focus_distance_mm", name, c->focus_distance_mm);
+  c->pixel_pitch_um = FiniteNumberOr(o, "pixel_pitch_um", name, c->pixel_pitch_um);
   std::string why;
   if (!c->IsValid(&why)) ThrowReason(root, why);
 }
 
-void ReadProjector(const Json& j, const std::string& root, ProjectorOptions* p) {
+void ReadProjector(const Json& o, const std::string& root, ProjectorOptions* p) {
   const std::string name = KeyName(root, "projector");
-  const Json& o = strict::Object(j, name);
+  ExpectObject(o, name);
   if (const Json* f = Find(o, "sampling")) {
-    const std::string sampling = strict::String(*f, KeyName(name, "sampling"));
+    const std::string sampling = AsString(*f, KeyName(name, "sampling"));
     if (sampling == "analytic") {
       p->sampling = PatternSampling::kAnalytic;
     } else if (sampling == "pixel-grid") {
@@ -283,36 +296,37 @@ void ReadProjector(const Json& j, const std::string& root, ProjectorOptions* p) 
     }
   }
   if (const Json* f = Find(o, "pattern_bits")) {
-    p->pattern_bits = strict::Int(*f, KeyName(name, "pattern_bits"));
+    p->pattern_bits = AsInt(*f, KeyName(name, "pattern_bits"));
   }
-  p->fill_factor = strict::NumberOr(o, "fill_factor", name, p->fill_factor);
-  p->gamma = strict::NumberOr(o, "gamma", name, p->gamma);
-  p->blur_px = strict::NumberOr(o, "blur_px", name, p->blur_px);
-  p->f_number = strict::NumberOr(o, "f_number", name, p->f_number);
-  p->focus_distance_mm = strict::NumberOr(o, "focus_distance_mm", name, p->focus_distance_mm);
-  p->pixel_pitch_um = strict::NumberOr(o, "pixel_pitch_um", name, p->pixel_pitch_um);
+  p->fill_factor = FiniteNumberOr(o, "fill_factor", name, p->fill_factor);
+  p->gamma = FiniteNumberOr(o, "gamma", name, p->gamma);
+  p->blur_px = FiniteNumberOr(o, "blur_px", name, p->blur_px);
+  p->f_number = FiniteNumberOr(o, "f_number", name, p->f_number);
+  p->focus_distance_mm = FiniteNumberOr(o, "focus_distance_mm", name, p->focus_distance_mm);
+  p->pixel_pitch_um = FiniteNumberOr(o, "pixel_pitch_um", name, p->pixel_pitch_um);
   std::string why;
   if (!p->IsValid(&why)) ThrowReason(root, why);
 }
 
-void ReadFrames(const Json& j, const std::string& root, FrameOptions* f) {
+void ReadFrames(const Json& o, const std::string& root, FrameOptions* f) {
   const std::string name = KeyName(root, "frames");
-  const Json& o = strict::Object(j, name);
+  ExpectObject(o, name);
   if (const Json* v = Find(o, "velocity_mm_per_frame")) {
-    f->velocity_mm_per_frame = strict::Vector3(*v, KeyName(name, "velocity_mm_per_frame"));
+    f->velocity_mm_per_frame = AsVector3(*v, KeyName(name, "velocity_mm_per_frame"));
   }
   if (const Json* v = Find(o, "shift_errors_rad")) {
-    f->shift_errors_rad = strict::Numbers(*v, KeyName(name, "shift_errors_rad"));
+    f->shift_errors_rad = AsNumbers(*v, KeyName(name, "shift_errors_rad"));
   }
   if (const Json* v = Find(o, "poses")) {
     const std::string poses = KeyName(name, "poses");
-    if (!v->is_array()) Throw(poses, "expected an array of {R, T} objects");
+    ExpectArray(*v, poses);
     for (size_t k = 0; k < v->size(); ++k) {
       const std::string key = IndexName(poses, k);
-      const Json& e = strict::Object((*v)[k], key);
+      const Json& e = (*v)[k];
+      ExpectObject(e, key);
       Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-      pose.linear() = Required(e, "R", key, strict::Matrix3);
-      pose.translation() = Required(e, "T", key, strict::Vector3);
+      pose.linear() = Required(e, "R", key, AsMatrix3);
+      pose.translation() = Required(e, "T", key, AsVector3);
       f->poses.push_back(pose);
     }
   }
@@ -323,21 +337,22 @@ void ReadFrames(const Json& j, const std::string& root, FrameOptions* f) {
 }  // namespace
 
 Scene ReadSceneJson(const std::filesystem::path& path) {
-  const Json j = strict::ReadJsonFile(path, "scene file");
+  const Json j = io_internal::ReadJsonFile(path);
   const std::string root = path.string() + ":";
-  strict::Object(j, KeyName(root, "(document)"));
-  const std::string format = Required(j, "format", root, strict::String);
+  ExpectObject(j, path.string());
+  io_internal::RejectNonFiniteLiterals(j, root);
+  const std::string format = Required(j, "format", root, AsString);
   if (format != kSceneFormat) {
     Throw(KeyName(root, "format"),
           "unsupported format \"" + format + "\" (expected " + kSceneFormat + ")");
   }
   if (const Json* units = Find(j, "units")) {
-    const std::string value = strict::String(*units, KeyName(root, "units"));
+    const std::string value = AsString(*units, KeyName(root, "units"));
     if (value != "mm") Throw(KeyName(root, "units"), "expected \"mm\" (got \"" + value + "\")");
   }
 
   Scene scene;
-  const Json& calibration = strict::Member(j, "calibration", root);
+  const Json& calibration = Require(j, "calibration", root);
   if (calibration.is_string()) {
     std::filesystem::path calibration_path = calibration.get<std::string>();
     if (calibration_path.is_relative()) calibration_path = path.parent_path() / calibration_path;
@@ -349,10 +364,8 @@ Scene ReadSceneJson(const std::filesystem::path& path) {
   }
 
   const std::string objects_name = KeyName(root, "objects");
-  const Json& objects = strict::Member(j, "objects", root);
-  if (!objects.is_array()) {
-    Throw(objects_name, std::string("expected an array (got ") + objects.type_name() + ")");
-  }
+  const Json& objects = Require(j, "objects", root);
+  ExpectArray(objects, objects_name);
   if (objects.empty()) Throw(objects_name, "the scene has no object");
   for (size_t i = 0; i < objects.size(); ++i) {
     scene.objects.push_back(

@@ -398,16 +398,21 @@ TEST(SceneJson, BadDocumentsGiveExactErrors) {
                      {"kind": "sphere", "center": [0, 0, 300], "radius": -5}])"),
        "scene.json: objects[1].radius: must be finite and > 0 (got -5)"},
       {SceneText(R"([{"kind": "sphere", "center": [0, null, 300], "radius": 5}])"),
-       "scene.json: objects[0].center[1]: expected a finite number (got null; NaN and infinity "
-       "are not allowed)"},
+       "scene.json: objects[0].center[1]: expected a number (got null)"},
       {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": "NaN"}])"),
-       "scene.json: objects[0].radius: expected a finite number (got string)"},
+       "scene.json: objects[0].radius: expected a number (got string \"NaN\")"},
+      {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": NaN}])"),
+       "scene.json: objects[0].radius: must be finite (got NaN)"},
+      {SceneText(R"([{"kind": "sphere", "center": [0, -Infinity, 300], "radius": 5}])"),
+       "scene.json: objects[0].center[1]: must be finite (got -inf)"},
+      {SceneText(R"([{"kind": "sphere", "name": NaN, "center": [0, 0, 300], "radius": 5}])"),
+       "scene.json: objects[0].name: must be finite (got NaN)"},
       {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300]}])"),
-       "scene.json: objects[0].radius: missing"},
+       "scene.json: objects[0].radius: missing required key"},
       {SceneText(R"([{"center": [0, 0, 300], "radius": 5}])"),
-       "scene.json: objects[0].kind: missing"},
+       "scene.json: objects[0].kind: missing required key"},
       {SceneText(R"([{"kind": "box", "center": [0, 0, 300], "size": [1, 2]}])"),
-       "scene.json: objects[0].size: expected an array of 3 numbers (got 2 entries)"},
+       "scene.json: objects[0].size: expected an array of 3 (got 2 entries)"},
       {SceneText(R"([{"kind": "box", "center": [0,0,300], "size": [1,2,3],
                       "rotation": [[1,0,0],[0,1,0],[0,0,-1]]}])"),
        "scene.json: objects[0].rotation: not a proper rotation"},
@@ -418,25 +423,39 @@ TEST(SceneJson, BadDocumentsGiveExactErrors) {
       {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": 5}])",
                  R"(, "illumination": {"black_level": -0.1})"),
        "scene.json: illumination.black_level: must be in [0, 1) (got -0.1)"},
-      {R"({"format": "fringe-scene/1", "objects": []})", "scene.json: calibration: missing"},
+      {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": 5}])",
+                 R"(, "camera": {"samples_per_pixel": 3000000000})"),
+       "scene.json: camera.samples_per_pixel: must be within [-1000000000, 1000000000] (got "
+       "number 3000000000)"},
+      {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": 5}])",
+                 R"(, "sensor": {"seed": -1})"),
+       "scene.json: sensor.seed: expected an integer >= 0 (got number -1)"},
+      {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": 5}])",
+                 R"(, "sensor": {"seed": 5.0})"),
+       "scene.json: sensor.seed: expected an integer >= 0 (got number 5.0)"},
+      {R"({"format": "fringe-scene/1", "objects": []})",
+       "scene.json: calibration: missing required key"},
       {R"({"format": "fringe-scene/9"})",
        "scene.json: format: unsupported format \"fringe-scene/9\" (expected fringe-scene/1)"},
       {R"({"format": "fringe-scene/1", "calibration": {"camera": {"width": 160}}})",
-       "scene.json: calibration.camera.height: missing"},
+       "scene.json: calibration.camera.height: missing required key"},
       {R"({"format": "fringe-scene/1", "calibration": {"camera": {"width": 160, "height": 120,
           "K": [[-200,0,79.5],[0,200,59.5],[0,0,1]]}, "projector": {"width": 160, "height": 100,
           "K": [[130,0,79.5],[0,130,49.5],[0,0,1]]}, "R": [[1,0,0],[0,1,0],[0,0,1]],
           "T": [-60, 0, 0]}, "objects": []})",
        "scene.json: calibration: "},
-      {R"({"format": "fringe-scene/1", "calibration": )", "scene.json: not valid JSON"},
-      {R"({"format": "fringe-scene/1", "x": 1e999})", "scene.json: not valid JSON"},
+      {R"({"format": "fringe-scene/1", "calibration": )",
+       "scene.json: invalid JSON (byte 45): parse error at line 1, column 45"},
+      // Refused even under a key the reader ignores, as a syntax error was before.
+      {R"({"format": "fringe-scene/1", "x": 1e999})", "scene.json: x: must be finite (got inf)"},
+      {"[1, 2]", "scene.json: expected an object (got array of 2)"},
   };
   for (size_t i = 0; i < cases.size(); ++i) {
     SCOPED_TRACE("case " + std::to_string(i));
     WriteText(path, cases[i].text);
     EXPECT_THROW_MSG(ReadSceneJson(path), FormatError, cases[i].message);
   }
-  EXPECT_THROW_MSG(ReadSceneJson(dir / "missing.json"), IoError, "missing.json: cannot open");
+  EXPECT_THROW_MSG(ReadSceneJson(dir / "missing.json"), IoError, "missing.json: does not exist");
 }
 
 TEST(SceneJson, WritingAnInvalidSceneThrows) {
