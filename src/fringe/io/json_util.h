@@ -99,48 +99,4 @@ nlohmann::ordered_json VectorToJson(const Eigen::Vector3d& v, const std::string&
 /// Returns `value` when finite, else throws InvalidArgumentError naming `name`.
 double FiniteForJson(double value, const std::string& name);
 
-// ---- Strict documents (fringe-scene/1) ----------------------------------------------------
-//
-// The checks of the scene reader, in its own wording (its tests and users rely on it): values
-// are named as above ("scene.json: objects[0].radius"), a missing key is "<name>: missing", a
-// wrong type "<name>: expected a string (got number)" with the JSON type name, and a number
-// must be a finite JSON number: NaN, Infinity and overflowing literals are syntax errors (no
-// tagged strings as ReadJsonFile makes), and "<name>: expected a finite number (got null; NaN
-// and infinity are not allowed)" explains the null other writers put in their place. Every
-// failure throws FormatError "<name>: <what>".
-namespace strict {
-
-/// Reads and parses a JSON file. IoError "<path>: cannot open <what>"; FormatError
-/// "<path>: not valid JSON (<parser message>)".
-nlohmann::json ReadJsonFile(const std::filesystem::path& path, std::string_view what);
-
-/// The member `key` of the object named `parent`; throws "<parent key name>: missing".
-const nlohmann::json& Member(const nlohmann::json& object,
-                             std::string_view key,
-                             const std::string& parent);
-/// `value` when it is an object.
-const nlohmann::json& Object(const nlohmann::json& value, const std::string& name);
-
-/// A JSON number (finite by construction of the parser).
-double Number(const nlohmann::json& value, const std::string& name);
-/// A number with an integral value of magnitude <= 1e9.
-int Int(const nlohmann::json& value, const std::string& name);
-/// A non-negative JSON integer (all 64 bits).
-uint64_t UInt64(const nlohmann::json& value, const std::string& name);
-bool Bool(const nlohmann::json& value, const std::string& name);
-std::string String(const nlohmann::json& value, const std::string& name);
-/// An array of numbers, any length.
-std::vector<double> Numbers(const nlohmann::json& value, const std::string& name);
-/// [x, y, z].
-Eigen::Vector3d Vector3(const nlohmann::json& value, const std::string& name);
-/// [[a, b, c], [d, e, f], [g, h, i]], row by row.
-Eigen::Matrix3d Matrix3(const nlohmann::json& value, const std::string& name);
-
-/// The number at `key` of the object named `parent`, or `fallback` when the key is absent.
-double NumberOr(const nlohmann::json& object,
-                std::string_view key,
-                const std::string& parent,
-                double fallback);
-
-}  // namespace strict
 }  // namespace fringe::io_internal
