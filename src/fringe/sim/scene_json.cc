@@ -112,12 +112,19 @@ Calibration ReadCalibrationObject(const Json& j, const std::string& name) {
   return c;
 }
 
-PrimitiveKind ParseKind(const std::string& kind, const std::string& name) {
+// A name of the file parsed by `parse` (ParseNoiseModel, ...): its InvalidArgumentError
+// becomes the file's FormatError, named by the key.
+template <typename Parse>
+auto ParseFileName(Parse parse, const std::string& value, const std::string& name) {
   try {
-    return ParsePrimitiveKind(kind);
+    return parse(value);
   } catch (const InvalidArgumentError& e) {
-    Throw(name, e.what());  // a file error, named by its key
+    Throw(name, e.what());
   }
+}
+
+PrimitiveKind ParseKind(const std::string& kind, const std::string& name) {
+  return ParseFileName(ParsePrimitiveKind, kind, name);
 }
 
 std::filesystem::path Resolve(const std::filesystem::path& base, const std::string& name) {
@@ -248,14 +255,7 @@ void ReadSensor(const Json& o, const std::string& root, SensorOptions* s) {
   if (const Json* f = Find(o, "seed")) s->seed = AsUInt64(*f, KeyName(name, "seed"));
   if (const Json* f = Find(o, "noise_model")) {
     const std::string model = AsString(*f, KeyName(name, "noise_model"));
-    if (model == "gaussian") {
-      s->noise_model = NoiseModel::kGaussian;
-    } else if (model == "physical") {
-      s->noise_model = NoiseModel::kPhysical;
-    } else {
-      Throw(KeyName(name, "noise_model"),
-            "unknown model \"" + model + "\" (expected gaussian or physical)");
-    }
+    s->noise_model = ParseFileName(ParseNoiseModel, model, KeyName(name, "noise_model"));
   }
   s->full_well_e = FiniteNumberOr(o, "full_well_e", name, s->full_well_e);
   s->read_noise_e = FiniteNumberOr(o, "read_noise_e", name, s->read_noise_e);
@@ -286,14 +286,7 @@ void ReadProjector(const Json& o, const std::string& root, ProjectorOptions* p) 
   ExpectObject(o, name);
   if (const Json* f = Find(o, "sampling")) {
     const std::string sampling = AsString(*f, KeyName(name, "sampling"));
-    if (sampling == "analytic") {
-      p->sampling = PatternSampling::kAnalytic;
-    } else if (sampling == "pixel-grid") {
-      p->sampling = PatternSampling::kPixelGrid;
-    } else {
-      Throw(KeyName(name, "sampling"),
-            "unknown sampling \"" + sampling + "\" (expected analytic or pixel-grid)");
-    }
+    p->sampling = ParseFileName(ParsePatternSampling, sampling, KeyName(name, "sampling"));
   }
   if (const Json* f = Find(o, "pattern_bits")) {
     p->pattern_bits = AsInt(*f, KeyName(name, "pattern_bits"));

@@ -394,6 +394,14 @@ TEST(SceneJson, BadDocumentsGiveExactErrors) {
       {SceneText(R"([{"kind": "cone", "center": [0, 0, 300]}])"),
        "scene.json: objects[0].kind: unknown kind \"cone\" (expected one of plane, sphere, box, "
        "mesh)"},
+      {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": 20}])",
+                 R"(, "sensor": {"noise_model": "pink"})"),
+       "scene.json: sensor.noise_model: unknown noise model \"pink\" (expected one of gaussian, "
+       "physical)"},
+      {SceneText(R"([{"kind": "sphere", "center": [0, 0, 300], "radius": 20}])",
+                 R"(, "projector": {"sampling": "dots"})"),
+       "scene.json: projector.sampling: unknown pattern sampling \"dots\" (expected one of "
+       "analytic, pixel-grid)"},
       {SceneText(R"([{"kind": "plane", "center": [0,0,300], "normal": [0,0,-1]},
                      {"kind": "sphere", "center": [0, 0, 300], "radius": -5}])"),
        "scene.json: objects[1].radius: must be finite and > 0 (got -5)"},
