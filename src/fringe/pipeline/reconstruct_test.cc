@@ -180,6 +180,52 @@ TEST(ReconstructTest, SinglePassEqualsStageByStage) {
   }
 }
 
+// A workspace kept across frames (as the studio and the bindings keep one) gives each frame
+// exactly the result of a fresh reconstruction; the summaries name the path each stage took.
+TEST(ReconstructTest, AWorkspaceReusedAcrossFramesChangesNoResult) {
+  PatternSetOptions set;
+  set.periods = {1, 8, 64};
+  set.steps = 4;
+  const std::vector<PatternSpec> patterns = MakePatternSet(set);
+  const Scene first_scene = SmallScene("demo", 320, 1.0);
+  Scene second_scene = SmallScene("sphere", 320, 2.0);
+  second_scene.calibration = first_scene.calibration;  // one scanner, two objects
+  const Simulation first = Simulate(first_scene, patterns);
+  const Simulation second = Simulate(second_scene, patterns);
+  for (const bool repair : {false, true}) {
+    SCOPED_TRACE(repair ? "staged (majority repair)" : "fused");
+    ReconstructOptions options;
+    options.decode.repair_fringe_orders = repair;  // the repair takes the staged path
+    const Reconstructor reconstructor(first_scene.calibration, patterns, options);
+    EXPECT_EQ(reconstructor.UsesFusedPath(8), !repair);
+    ReconstructionWorkspace workspace;
+    Reconstruction frame;
+    for (const Simulation* sim : {&first, &second, &first}) {
+      reconstructor.Reconstruct(sim->images, &workspace, &frame);
+      Reconstruction fresh;
+      reconstructor.Reconstruct(sim->images, &fresh);
+      EXPECT_EQ(frame.summary.points, fresh.summary.points);
+      EXPECT_EQ(frame.summary.points, cv::countNonZero(frame.valid));
+      EXPECT_EQ(cv::countNonZero(frame.valid != fresh.valid), 0);
+      long differ = 0;  // coordinates not bit-equal (NaN in both counts as equal)
+      for (int y = 0; y < frame.xyz.rows; ++y) {
+        for (int x = 0; x < frame.xyz.cols; ++x) {
+          for (int c = 0; c < 3; ++c) {
+            const float u = frame.xyz(y, x)[c], v = fresh.xyz(y, x)[c];
+            differ += !(u == v || (std::isnan(u) && std::isnan(v)));
+          }
+        }
+      }
+      EXPECT_EQ(differ, 0);
+      EXPECT_STREQ(frame.summary.triangulation.path, repair ? "rows" : "fused");
+      EXPECT_EQ(frame.summary.triangulation.points, frame.summary.points);  // no point filter
+      EXPECT_NE(BriefReport(frame).find(repair ? "triangulate (rows)" : "triangulate (fused)"),
+                std::string::npos)
+          << BriefReport(frame);
+    }
+  }
+}
+
 // DESIGN §4 / VDI/VDE 2634-2 on the virtual ball bar: the probing size error P_S of each
 // sphere and the sphere-spacing error are zero within 3 standard uncertainties of their
 // fits (no systematic error above the noise).
