@@ -8,6 +8,7 @@
 #include "fringe/geometry/distortion.h"
 #include "fringe/geometry/normals.h"
 #include "fringe/geometry/triangulation.h"
+#include "fringe/geometry/triangulation_test_util.h"
 #include "fringe/io/calibration_io.h"
 
 #include <Eigen/Geometry>
@@ -34,23 +35,9 @@ Calibration RealCalibration() {
   return ReadCalibration(dir + "/slmaster-mono/calibration.json");
 }
 
-// Camera 1280×1024 f = 1400, projector 1280×800 f = 1600, 150 mm baseline, 15° about y.
-Calibration SyntheticCalibration() {
-  Calibration c;
-  c.camera.width = 1280;
-  c.camera.height = 1024;
-  c.camera.K << 1400.0, 0.0, 641.3, 0.0, 1400.5, 509.8, 0.0, 0.0, 1.0;
-  c.camera.dist = {-0.28, 0.14, 1.2e-3, -9e-4, -0.05};
-  c.projector.width = 1280;
-  c.projector.height = 800;
-  c.projector.K << 1600.0, 0.0, 637.2, 0.0, 1601.0, 402.5, 0.0, 0.0, 1.0;
-  c.projector.dist = {0.16, -0.32, -1.1e-3, 8e-4, 0.45};
-  const Eigen::Matrix3d cam_from_proj =
-      Eigen::AngleAxisd(-15.0 * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix();
-  c.R = cam_from_proj.transpose();
-  c.T = -c.R * Eigen::Vector3d(150.0, 3.0, -5.0);
-  return c;
-}
+// The triangulation tests' synthetic scanner (geometry/triangulation_test_util.h): camera
+// 1280×1024 f = 1400, projector 1280×800 f = 1600, 150 mm baseline, 15° about y.
+Calibration SyntheticCalibration() { return testing::SyntheticColumnCalibration(); }
 
 // A tilted plane through (0, 0, 450 mm) seen by the camera: exact rays, true points and the
 // projector column each pixel sees (float, NaN off the projector).
