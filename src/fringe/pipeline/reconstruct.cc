@@ -104,6 +104,11 @@ Reconstructor::Reconstructor(const Calibration& calibration,
                cv::Size(calibration.projector.width, calibration.projector.height),
                CheckedDecodeOptions(calibration, options),
                calibration.projector_response) {
+  const ScanPlan& plan = decoder_.plan();
+  // Φ·extent/(2π·periods): the projector coordinate of the primary axis' absolute phase.
+  coordinate_scale_ = static_cast<float>(
+      primary_extent() /
+      (2.0 * std::numbers::pi * plan.sinusoids[plan.PrimaryAxis().finest_group].periods));
   const ProjectorCoordinate coordinate = decoder_.plan().PrimaryAxis().axis == Axis::kX
                                              ? ProjectorCoordinate::kColumn
                                              : ProjectorCoordinate::kRow;
@@ -194,14 +199,10 @@ long Reconstructor::TriangulateRows(int y0,
                                     int y1,
                                     ReconstructionWorkspace::Buffers* buffers,
                                     Reconstruction* out) const {
-  const ScanPlan& plan = decoder_.plan();
-  const AxisPlan& primary = plan.PrimaryAxis();
   const int cols = calibration_.camera.width;
-  // Projector coordinate u = Φ·extent/(2π·periods) of the primary axis, straight from the
-  // phase rows into the triangulation (no full-frame coordinate map).
-  const float scale =
-      static_cast<float>(Extent(calibration_, primary.axis) /
-                         (2.0 * std::numbers::pi * plan.sinusoids[primary.finest_group].periods));
+  // Projector coordinate u = Φ·scale of the primary axis, straight from the phase rows into
+  // the triangulation (no full-frame coordinate map).
+  const float scale = coordinate_scale_;
   std::vector<float>& coord = buffers->coord_rows.local();
   coord.resize(cols);
   const UnwrappedPhase& absolute = out->decoded.absolute;
@@ -237,11 +238,7 @@ void Reconstructor::ReconstructFused(std::span<const cv::Mat> images,
   decoder_.Decode(images, &out->decoded, consumer, progress);
 
   const auto t = Clock::now();
-  const ScanPlan& plan = decoder_.plan();
-  const AxisPlan& primary = plan.PrimaryAxis();
-  const float scale =
-      static_cast<float>(Extent(calibration_, primary.axis) /
-                         (2.0 * std::numbers::pi * plan.sinusoids[primary.finest_group].periods));
+  const float scale = coordinate_scale_;
   const std::vector<int>& revised = buffers->revised;
   std::vector<float>& coords = buffers->revised_coords;
   coords.resize(revised.size());

@@ -196,6 +196,7 @@ class Reconstructor {
   Decoder decoder_;
   std::unique_ptr<Triangulator> triangulator_;
   std::unique_ptr<TelecentricTriangulator> telecentric_;  ///< projector_lens kTelecentric.
+  float coordinate_scale_ = 0.0f;  ///< projector coordinate per radian of the primary axis.
 };
 
 /// Loads nothing: reconstructs an already loaded scan (see io/scan.h LoadScan).
