@@ -9,10 +9,10 @@
 #include "fringe/io/calibration_io.h"
 #include "fringe/io/file_util.h"
 #include "fringe/io/ground_truth.h"
-#include "fringe/io/json_util.h"
 #include "fringe/io/pattern_json.h"
 #include "fringe/io/preview.h"
 #include "fringe/io/scan.h"
+#include "fringe/jobs/jobs_internal.h"
 #include "fringe/jobs/reference_plane_job.h"
 #include "fringe/phase/gamma.h"
 #include "fringe/sim/scene.h"
@@ -285,10 +285,7 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
   };
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
-  if (!job.report.empty()) {
-    io_internal::CreateParentFolder(job.report);
-    io_internal::WriteJsonFile(report, job.report, 2);
-  }
+  jobs_internal::WriteReport(report, job.report);
   return report;
 }
 
@@ -333,10 +330,7 @@ nlohmann::json RunEvaluateJob(const EvaluateJob& job, const ProgressCallback& pr
                              : 4.0 * evaluation.rms_mm;
     WriteMapPng(job.error_png, error, {}, -limit, limit);
   }
-  if (!job.report.empty()) {
-    io_internal::CreateParentFolder(job.report);
-    io_internal::WriteJsonFile(report, job.report, 2);
-  }
+  jobs_internal::WriteReport(report, job.report);
   return report;
 }
 
@@ -367,7 +361,7 @@ nlohmann::json RunDemoJob(const DemoJob& job, const ProgressCallback& progress) 
                            {"simulation", simulated},
                            {"reconstruction", reconstructed},
                            {"evaluation", evaluated}};
-  io_internal::WriteJsonFile(report, job.output / "report.json", 2);
+  jobs_internal::WriteReport(report, job.output / "report.json");
   return report;
 }
 

@@ -7,9 +7,9 @@
 #include "fringe/geometry/normals.h"
 #include "fringe/geometry/triangulation.h"
 #include "fringe/io/file_util.h"
-#include "fringe/io/json_util.h"
 #include "fringe/io/ply.h"
 #include "fringe/io/scan.h"
+#include "fringe/jobs/jobs_internal.h"
 
 #include <opencv2/imgproc.hpp>
 
@@ -592,10 +592,7 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   if (!reference_source.empty()) report["reference"] = reference_source;
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
-  if (!job.report.empty()) {
-    io_internal::CreateParentFolder(job.report);
-    io_internal::WriteJsonFile(report, job.report, 2);
-  }
+  jobs_internal::WriteReport(report, job.report);
   return report;
 }
 
