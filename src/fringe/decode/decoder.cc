@@ -543,7 +543,8 @@ void Decoder::PhaseStage(std::span<const cv::Mat> images,
       retrieval.message +=
           "; response corrected (peak error " + std::to_string(lut.peak_error_rad()) + " rad)";
     }
-    if (!group.ShiftsKnown() && group_options.method != PhaseMethod::kLeastSquares) {
+    // The shifts the method that ran (auto resolved) estimated, for the coarser groups.
+    if (!group.ShiftsKnown() && GetPhaseMethodInfo(retrieval.method).estimates_shifts) {
       estimated.emplace_back(group.axis, retrieval.shifts);
     }
     out->groups[g] = std::move(retrieval.phase);
