@@ -21,6 +21,8 @@ find_package(CLI11 REQUIRED)
 find_package(spdlog REQUIRED)
 find_package(embree 3 REQUIRED)
 find_package(assimp REQUIRED)
+# Mesh and cloud processing (mesh/ module only; the engine never links it).
+find_package(Open3D REQUIRED)
 
 # The folder of real captures that sits beside the repository (see README).
 set(FRINGE_SHARED_DATA_DIR "${PROJECT_SOURCE_DIR}/../shared/data"

@@ -8,7 +8,7 @@ packages=(
   libopencv-dev libeigen3-dev libtbb-dev
   nlohmann-json3-dev libcli11-dev libspdlog-dev libfmt-dev
   libgtest-dev libgmock-dev libbenchmark-dev
-  libembree-dev libassimp-dev libopencv-contrib-dev
+  libembree-dev libassimp-dev libopencv-contrib-dev libopen3d-dev
   python3 python3-numpy python3-opencv python3-skimage python3-open3d
 )
 
