@@ -2,7 +2,9 @@
 # smoothing, mesh operations, sectioning and mesh files. Above the engine: links Open3D,
 # which the engine (phase -> ... -> pipeline) never does.
 fringe_add_module(NAME mesh
-  SOURCES surface_mesh.cc topology.cc open3d_convert.cc
+  SOURCES surface_mesh.cc topology.cc open3d_convert.cc organized.cc outliers.cc
   PUBLIC_DEPS fringe::core Eigen3::Eigen opencv_core
   PRIVATE_DEPS Open3D::Open3D TBB::tbb)
 fringe_add_test(mesh surface_mesh_test)
+fringe_add_test(mesh organized_test)
+fringe_add_test(mesh outliers_test)
