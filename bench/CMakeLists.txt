@@ -9,3 +9,8 @@ endforeach()
 # Our side of bench/unwrap_peers.py (spatial unwrapping against scikit-image and OpenCV).
 add_executable(unwrap_tool unwrap_tool.cc)
 target_link_libraries(unwrap_tool PRIVATE fringe::unwrap fringe::phase fringe::sim)
+# Our side of bench/mesh_peers.py (mesh kernels against Open3D's Python).
+if(TARGET fringe::mesh)
+  add_executable(mesh_tool mesh_tool.cc)
+  target_link_libraries(mesh_tool PRIVATE fringe::mesh fringe::io nlohmann_json::nlohmann_json)
+endif()

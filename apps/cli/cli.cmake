@@ -5,6 +5,7 @@ add_executable(fringe
   patterns_command.cc
   simulate_command.cc
   reconstruct_command.cc
+  mesh_command.cc
   evaluate_command.cc
   calibrate_command.cc
   calibrate_gamma_command.cc

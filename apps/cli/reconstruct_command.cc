@@ -1,4 +1,5 @@
 // `fringe reconstruct`: scan.json in, metric point cloud (and XYZ map, report, previews) out.
+#include "fringe/core/error.h"
 #include "fringe/decode/scan_plan.h"
 #include "fringe/jobs/jobs.h"
 #include "fringe/phase/phase_method.h"
@@ -69,7 +70,11 @@ class ReconstructCommand : public Command {
   CLI::App* Add(CLI::App& app) override {
     CLI::App* sub = app.add_subcommand(name(), "scan.json in, metric point cloud out");
     sub->add_option("scan", scan_, "fringe-scan/1 manifest")->required()->check(CLI::ExistingFile);
-    sub->add_option("-o,--output", cloud_, "PLY point cloud to write")->required();
+    sub->add_option("-o,--output", cloud_, "PLY point cloud to write");
+    sub->add_option("--mesh", mesh_,
+                    "also write a mesh of the point map (organized triangulation, texture and "
+                    "normals): .ply, .obj or .stl; `fringe mesh` does more. Example: --mesh "
+                    "scan.ply");
     sub->add_option("--xyz-map", xyz_map_, "also write an organized XYZ map (TIFF)");
     sub->add_option("--report", report_, "also write a JSON report");
     sub->add_option("--previews", previews_, "also write PNG previews to this folder");
@@ -145,6 +150,11 @@ class ReconstructCommand : public Command {
     job_.scan = scan_;
     job_.cloud = cloud_;
     job_.xyz_map = xyz_map_;
+    job_.mesh = mesh_;
+    if (cloud_.empty() && mesh_.empty() && xyz_map_.empty()) {
+      throw InvalidArgumentError("reconstruct: nothing to write: give -o/--output (cloud), "
+                                 "--mesh or --xyz-map");
+    }
     job_.report = report_;
     job_.previews = previews_;
     job_.calibration = calibration_;
@@ -163,7 +173,7 @@ class ReconstructCommand : public Command {
 
  private:
   ReconstructJob job_;
-  std::string scan_, cloud_, xyz_map_, report_, previews_, calibration_, reference_scan_;
+  std::string scan_, cloud_, mesh_, xyz_map_, report_, previews_, calibration_, reference_scan_;
   std::string phase_method_ = "auto";
   std::string spatial_method_ = "reliability";
   std::string unwrap_ = "auto";

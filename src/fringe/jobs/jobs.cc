@@ -232,15 +232,25 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
   reconstructor.Reconstruct(scan.images, &r, progress);
 
   cv::Mat_<cv::Vec3f> normals;
-  if (!job.cloud.empty()) {
+  cv::Mat texture8;
+  if (!job.cloud.empty() || !job.mesh.empty()) {
     if (job.normals) normals = ComputeMapNormals(r.xyz);
     const double full_scale = r.decoded.summary.bit_depth == 16 ? 65535.0 : 255.0;
-    cv::Mat texture8;
     r.decoded.texture.convertTo(texture8, CV_8U, 255.0 / full_scale);
+  }
+  if (!job.cloud.empty()) {
     const PointCloud cloud =
         PointCloudFromMap(r.xyz, r.valid, texture8, normals, r.decoded.modulation);
     io_internal::CreateParentFolder(job.cloud);
     WritePly(cloud, job.cloud, job.ply_format);
+  }
+  nlohmann::json mesh_report;
+  if (!job.mesh.empty()) {
+    OrganizedMap map{r.xyz, r.valid, texture8, normals, r.decoded.modulation};
+    MeshWriteOptions write;
+    write.ascii = job.ply_format == PlyFormat::kAscii;
+    write.normals = job.normals;
+    mesh_report = WriteScanMesh(map, job.mesh_steps, ViewModel{}, job.mesh, write, progress);
   }
   if (!job.xyz_map.empty()) {
     io_internal::CreateParentFolder(job.xyz_map);
@@ -285,6 +295,7 @@ nlohmann::json RunReconstructJob(const ReconstructJob& job, const ProgressCallba
   };
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
+  if (!job.mesh.empty()) report["mesh"] = mesh_report;
   jobs_internal::WriteReport(report, job.report);
   return report;
 }

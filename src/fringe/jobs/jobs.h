@@ -4,6 +4,7 @@
 
 #include "fringe/core/progress.h"
 #include "fringe/io/ply.h"
+#include "fringe/jobs/mesh_job.h"
 #include "fringe/pattern/pattern_set.h"
 #include "fringe/pipeline/reconstruct.h"
 
@@ -59,6 +60,10 @@ struct ReconstructJob {
   std::filesystem::path xyz_map;   ///< 3-channel float32 TIFF; empty: none.
   std::filesystem::path report;    ///< JSON; empty: none.
   std::filesystem::path previews;  ///< folder for PNG previews; empty: none.
+  /// Mesh of the point map (organized triangulation, texture and normals carried along):
+  /// .ply, .obj or .stl; empty: none. `mesh_steps` run first (mesh_job.h), in order.
+  std::filesystem::path mesh;
+  std::vector<MeshStep> mesh_steps;
   ReconstructOptions options;
   // Reference-plane calibrations ("model": "reference-plane") only:
   /// scan.json of the bare reference plane; empty: the calibration's "reference_phase".

@@ -542,16 +542,29 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
       << " grey levels, or ΔΦ outside the calibrated model)";
   const auto computed = std::chrono::steady_clock::now();
 
-  if (!job.cloud.empty()) {
-    cv::Mat texture8;
+  cv::Mat texture8;
+  cv::Mat_<cv::Vec3f> normals;
+  if (!job.cloud.empty() || !job.mesh.empty()) {
     if (!scan.texture.empty()) {
       scan.texture.convertTo(texture8, CV_8U, scan.bit_depth == 16 ? 1.0 / 257.0 : 1.0);
     }
-    cv::Mat_<cv::Vec3f> normals;
     if (job.normals) normals = ComputeMapNormals(xyz);
+  }
+  if (!job.cloud.empty()) {
     const PointCloud cloud = PointCloudFromMap(xyz, valid, texture8, normals, cv::Mat());
     io_internal::CreateParentFolder(job.cloud);
     WritePly(cloud, job.cloud, job.ply_format);
+  }
+  nlohmann::json mesh_report;
+  if (!job.mesh.empty()) {
+    // The plane frame: the camera sits at camera_center, above the plane.
+    ViewModel view;
+    view.viewpoint = sys.geometry.camera_center.cast<float>();
+    MeshWriteOptions write;
+    write.ascii = job.ply_format == PlyFormat::kAscii;
+    write.normals = job.normals;
+    mesh_report = WriteScanMesh(OrganizedMap{xyz, valid, texture8, normals, cv::Mat()},
+                                job.mesh_steps, view, job.mesh, write, progress);
   }
   if (!job.xyz_map.empty()) {
     io_internal::CreateParentFolder(job.xyz_map);
@@ -592,6 +605,7 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   if (!reference_source.empty()) report["reference"] = reference_source;
   if (!job.cloud.empty()) report["cloud"] = job.cloud.string();
   if (!job.xyz_map.empty()) report["xyz_map"] = job.xyz_map.string();
+  if (!job.mesh.empty()) report["mesh"] = mesh_report;
   jobs_internal::WriteReport(report, job.report);
   return report;
 }
