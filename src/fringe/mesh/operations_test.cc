@@ -342,7 +342,9 @@ TEST(SubdivideTest, LoopMultipliesCountsAndConvergesToItsLimitSurface) {
                 spread,
                 step);
     EXPECT_LT(spread, 0.05);
-    if (iteration > 1) EXPECT_LT(step, 0.5 * previous_step);
+    if (iteration > 1) {
+      EXPECT_LT(step, 0.5 * previous_step);
+    }
     previous_lo = lo;
     previous_hi = hi;
     previous_step = step;
@@ -651,7 +653,9 @@ void ExpectNormalsAgreeWithNeighbours(const SurfaceMesh& mesh, std::size_t first
   for (std::size_t t = first_new; t < mesh.TriangleCount(); ++t) {
     for (int i = 0; i < 3; ++i) {
       const int other = neighbours[t][i];
-      if (other >= 0) EXPECT_GT(normals[t].dot(normals[other]), 0.0f) << t << " / " << other;
+      if (other >= 0) {
+        EXPECT_GT(normals[t].dot(normals[other]), 0.0f) << t << " / " << other;
+      }
     }
   }
 }
