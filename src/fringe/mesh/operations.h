@@ -164,7 +164,8 @@ struct ComponentSummary {
 /// Splits the triangles into components connected over shared edges (Open3D
 /// ClusterConnectedTriangles; triangles touching only at a vertex are separate) and removes
 /// the components ComponentFilterOptions rejects, with the vertices no kept triangle uses
-/// (isolated input vertices included). Every attribute is kept. `summary` (optional) gets
+/// (isolated input vertices included); when every component is removed the result is empty
+/// (no vertices, so not IsValid). Every attribute is kept. `summary` (optional) gets
 /// the counts. Throws InvalidArgumentError on invalid options, an invalid mesh or one
 /// without triangles.
 SurfaceMesh RemoveSmallComponents(const SurfaceMesh& mesh,
