@@ -14,6 +14,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <atomic>
 #include <chrono>
 #include <cmath>
 #include <cstdint>
@@ -61,21 +62,26 @@ struct Connectivity {
   }
 };
 
-Connectivity BuildConnectivity(const SurfaceMesh& mesh, bool keep_boundary) {
+// `with_faces`: also build the vertex → triangle CSR (the cotangent, normal and bilateral
+// methods use it; the umbrella operators do not).
+Connectivity BuildConnectivity(const SurfaceMesh& mesh, bool keep_boundary, bool with_faces) {
   Connectivity c;
   c.neighbours = BuildVertexNeighbours(mesh);
-  c.faces = BuildVertexFaces(mesh);
+  if (with_faces) c.faces = BuildVertexFaces(mesh);
   const int n = static_cast<int>(mesh.vertices.size());
   c.edge_faces.assign(c.neighbours.indices.size(), 0);
   c.boundary.assign(static_cast<std::size_t>(n), 0);
-  // Row v counts, for each of its edges, the triangles of v that hold the other end.
-  ForEachIndex(n, [&](int v) {
-    for (int f : c.faces.Of(v)) {
-      const Eigen::Vector3i& t = mesh.triangles[f];
-      for (int i = 0; i < 3; ++i) {
-        if (t(i) != v) ++c.edge_faces[c.EntryOf(v, t(i))];
-      }
+  // Each triangle counts itself on both directions of its three edges; rows are shared
+  // between triangles, hence the atomic increments.
+  ForEachIndex(mesh.triangles.size(), [&](int f) {
+    const Eigen::Vector3i& t = mesh.triangles[f];
+    for (int i = 0; i < 3; ++i) {
+      const int a = t(i), b = t((i + 1) % 3);
+      std::atomic_ref<int>(c.edge_faces[c.EntryOf(a, b)]).fetch_add(1, std::memory_order_relaxed);
+      std::atomic_ref<int>(c.edge_faces[c.EntryOf(b, a)]).fetch_add(1, std::memory_order_relaxed);
     }
+  });
+  ForEachIndex(n, [&](int v) {
     for (int e = c.neighbours.offsets[v]; e < c.neighbours.offsets[v + 1]; ++e) {
       if (c.edge_faces[e] == 1) c.boundary[v] = 1;
     }
@@ -211,7 +217,7 @@ void RunCurvatureFlow(const SurfaceMesh& mesh,
   Eigen::MatrixXd rhs(n, 3);
   Eigen::MatrixXd step = Eigen::MatrixXd::Zero(n, 3);
   Eigen::BiCGSTAB<Matrix> solver;
-  solver.setTolerance(1e-10);
+  solver.setTolerance(1e-8);  // relative, on the step D (not on X)
 
   for (int it = 0; it < options.iterations; ++it) {
     const Positions& p = *x;
@@ -336,17 +342,43 @@ void FilterNormals(const SurfaceMesh& mesh,
       return;
     }
     if (options.method == SmoothMethod::kNormalMedian) {
-      // Vector median: the candidate with the least sum of angles to all the others.
+      // Vector median: the candidate with the least sum of angles to all the others. Up to
+      // kMaxCandidates (13 on a regular grid) each pair's angle is computed once, on the stack.
+      constexpr int kMaxCandidates = 64;
+      Vec3 candidates[kMaxCandidates];
+      float cost[kMaxCandidates];
+      int count = 0;
+      bool overflow = false;
+      ForEachAdjacentFace(mesh, c.faces, f, [&](int g) {
+        if (in[g].isZero()) return;
+        if (count == kMaxCandidates) {
+          overflow = true;
+          return;
+        }
+        candidates[count] = in[g];
+        cost[count++] = 0.0f;
+      });
+      if (!overflow) {
+        for (int i = 0; i < count; ++i) {
+          for (int j = i + 1; j < count; ++j) {
+            const float angle = Angle(candidates[i], candidates[j]);
+            cost[i] += angle;
+            cost[j] += angle;
+          }
+        }
+        (*out)[f] = candidates[std::min_element(cost, cost + count) - cost];
+        return;
+      }
       float best_cost = std::numeric_limits<float>::infinity();
       Vec3 best = own;
       ForEachAdjacentFace(mesh, c.faces, f, [&](int g) {
         if (in[g].isZero()) return;
-        float cost = 0.0f;
+        float sum = 0.0f;
         ForEachAdjacentFace(mesh, c.faces, f, [&](int h) {
-          if (!in[h].isZero()) cost += Angle(in[g], in[h]);
+          if (!in[h].isZero()) sum += Angle(in[g], in[h]);
         });
-        if (cost < best_cost) {
-          best_cost = cost;
+        if (sum < best_cost) {
+          best_cost = sum;
           best = in[g];
         }
       });
@@ -549,7 +581,10 @@ SmoothSummary SmoothMesh(SurfaceMesh* mesh,
         << name << " smoothing needs triangles; this is a point cloud";
   }
 
-  const Connectivity c = BuildConnectivity(*mesh, options.keep_boundary);
+  const bool umbrella = options.method == SmoothMethod::kLaplacian ||
+                        options.method == SmoothMethod::kTaubin ||
+                        options.method == SmoothMethod::kHc;
+  const Connectivity c = BuildConnectivity(*mesh, options.keep_boundary, !umbrella);
   Positions x = mesh->vertices;
   Progress progress(progress_callback, "smoothing (" + std::string(name) + ")", options.iterations);
   switch (options.method) {
