@@ -46,13 +46,21 @@ struct Connectivity {
   std::vector<int> edge_faces;
   /// Per vertex: on at least one boundary edge.
   std::vector<std::uint8_t> boundary;
-  /// The rings the umbrella operators average over: all neighbours of an interior vertex,
-  /// the boundary neighbours of a boundary vertex, none for a fixed one (CSR).
-  std::vector<int> ring_offsets, ring_indices;
+  /// Per vertex: the size of the ring the umbrella operators average over (all neighbours of
+  /// an interior vertex, the boundary neighbours of a boundary vertex, none for a fixed one).
+  std::vector<int> ring_size;
 
-  std::span<const int> Ring(int v) const {
-    return {ring_indices.data() + ring_offsets[v],
-            static_cast<std::size_t>(ring_offsets[v + 1] - ring_offsets[v])};
+  /// Calls fn(j) for each vertex j of the ring of v.
+  template <typename Fn>
+  void ForEachInRing(int v, const Fn& fn) const {
+    const int begin = neighbours.offsets[v], end = neighbours.offsets[v + 1];
+    if (!boundary[v]) {
+      for (int e = begin; e < end; ++e) fn(neighbours.indices[e]);
+    } else if (ring_size[v] > 0) {
+      for (int e = begin; e < end; ++e) {
+        if (edge_faces[e] == 1) fn(neighbours.indices[e]);
+      }
+    }
   }
   /// Position of neighbour `j` of `v` in neighbours.indices.
   int EntryOf(int v, int j) const {
@@ -81,30 +89,13 @@ Connectivity BuildConnectivity(const SurfaceMesh& mesh, bool keep_boundary, bool
       std::atomic_ref<int>(c.edge_faces[c.EntryOf(b, a)]).fetch_add(1, std::memory_order_relaxed);
     }
   });
+  c.ring_size.assign(static_cast<std::size_t>(n), 0);
   ForEachIndex(n, [&](int v) {
-    for (int e = c.neighbours.offsets[v]; e < c.neighbours.offsets[v + 1]; ++e) {
-      if (c.edge_faces[e] == 1) c.boundary[v] = 1;
-    }
-  });
-  c.ring_offsets.assign(static_cast<std::size_t>(n) + 1, 0);
-  auto in_ring = [&](int v, int e) {
-    if (!c.boundary[v]) return true;
-    return !keep_boundary && c.edge_faces[e] == 1;
-  };
-  ForEachIndex(n, [&](int v) {
-    int count = 0;
-    for (int e = c.neighbours.offsets[v]; e < c.neighbours.offsets[v + 1]; ++e) {
-      count += in_ring(v, e) ? 1 : 0;
-    }
-    c.ring_offsets[v + 1] = count;
-  });
-  for (int v = 0; v < n; ++v) c.ring_offsets[v + 1] += c.ring_offsets[v];
-  c.ring_indices.resize(static_cast<std::size_t>(c.ring_offsets[n]));
-  ForEachIndex(n, [&](int v) {
-    int out = c.ring_offsets[v];
-    for (int e = c.neighbours.offsets[v]; e < c.neighbours.offsets[v + 1]; ++e) {
-      if (in_ring(v, e)) c.ring_indices[out++] = c.neighbours.indices[e];
-    }
+    const int begin = c.neighbours.offsets[v], end = c.neighbours.offsets[v + 1];
+    int boundary_edges = 0;
+    for (int e = begin; e < end; ++e) boundary_edges += c.edge_faces[e] == 1 ? 1 : 0;
+    c.boundary[v] = boundary_edges > 0 ? 1 : 0;
+    c.ring_size[v] = boundary_edges == 0 ? end - begin : (keep_boundary ? 0 : boundary_edges);
   });
   return c;
 }
@@ -132,14 +123,15 @@ bool Fixed(const Connectivity& c, const SmoothOptions& options, int v) {
 // out = in + factor (mean of the ring − in); vertices with an empty ring stay.
 void UmbrellaStep(const Connectivity& c, const Positions& in, float factor, Positions* out) {
   ForEachIndex(in.size(), [&](int v) {
-    const std::span<const int> ring = c.Ring(v);
-    if (ring.empty()) {
+    const int size = c.ring_size[v];
+    if (size == 0) {
       (*out)[v] = in[v];
       return;
     }
+    const Vec3 centre = in[v];
     Vec3 sum = Vec3::Zero();
-    for (int j : ring) sum += in[j] - in[v];
-    (*out)[v] = in[v] + (factor / static_cast<float>(ring.size())) * sum;
+    c.ForEachInRing(v, [&](int j) { sum += in[j] - centre; });
+    (*out)[v] = centre + (factor / static_cast<float>(size)) * sum;
   });
 }
 
@@ -171,15 +163,14 @@ void RunHc(const Connectivity& c, const SmoothOptions& options, Progress* progre
     const Positions& q = *x;
     UmbrellaStep(c, q, 1.0f, &p);
     ForEachIndex(q.size(), [&](int v) {
-      b[v] = c.Ring(v).empty() ? Vec3::Zero()
-                               : Vec3(p[v] - (alpha * original[v] + (1.0f - alpha) * q[v]));
+      b[v] = c.ring_size[v] == 0 ? Vec3::Zero()
+                                 : Vec3(p[v] - (alpha * original[v] + (1.0f - alpha) * q[v]));
     });
     ForEachIndex(q.size(), [&](int v) {
-      const std::span<const int> ring = c.Ring(v);
-      if (ring.empty()) return;
+      if (c.ring_size[v] == 0) return;
       Vec3 mean = Vec3::Zero();
-      for (int j : ring) mean += b[j];
-      mean /= static_cast<float>(ring.size());
+      c.ForEachInRing(v, [&](int j) { mean += b[j]; });
+      mean /= static_cast<float>(c.ring_size[v]);
       p[v] -= beta * b[v] + (1.0f - beta) * mean;
     });
     x->swap(p);
