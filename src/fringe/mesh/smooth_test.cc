@@ -373,10 +373,10 @@ TEST(SmoothNoiseLawTest, DepthMedianScalesVarianceByPiOverTwoM) {
                 asymptote);
     // Medians of overlapping windows are correlated over (4r + 1)² pixels (Σρ² ≈ 22 for r =
     // 3): the sampling error is ≈ 2 %, so 6 % against the exact order-statistic variance. The
-    // asymptote π/(2m) lies above it by ≈ (π − 2)/(2m)·… (7 % at m = 25, 4 % at m = 49):
-    // 12 % against it.
+    // asymptote π/(2m) lies above the exact value by 1.7 % at m = 25 and 0.9 % at m = 49
+    // (MedianVariance): 8 % against it.
     EXPECT_NEAR(ratio / exact, 1.0, 0.06) << "radius " << radius;
-    EXPECT_NEAR(ratio / asymptote, 1.0, 0.12) << "radius " << radius;
+    EXPECT_NEAR(ratio / asymptote, 1.0, 0.08) << "radius " << radius;
   }
 }
 
