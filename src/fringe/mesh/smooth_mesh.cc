@@ -14,6 +14,7 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
+#include <array>
 #include <atomic>
 #include <chrono>
 #include <cmath>
@@ -205,8 +206,11 @@ void RunCurvatureFlow(const SurfaceMesh& mesh,
   const double dt =
       options.flow_step_mm2 > 0.0 ? options.flow_step_mm2 : std::pow(MeanEdgeLength(c, *x), 2.0);
   std::vector<double> weight(c.neighbours.indices.size());
-  Eigen::MatrixXd rhs(n, 3);
-  Eigen::MatrixXd step = Eigen::MatrixXd::Zero(n, 3);
+  std::array<Eigen::VectorXd, 3> rhs, step;  // per coordinate
+  for (int k = 0; k < 3; ++k) {
+    rhs[k].resize(n);
+    step[k] = Eigen::VectorXd::Zero(n);
+  }
   Eigen::BiCGSTAB<Matrix> solver;
   solver.setTolerance(1e-8);  // relative, on the step D (not on X)
 
@@ -275,15 +279,16 @@ void RunCurvatureFlow(const SurfaceMesh& mesh,
           values[q] = 0.0;
         }
       }
-      rhs.row(v) =
-          moves ? Eigen::RowVector3d(dt * laplacian.transpose()) : Eigen::RowVector3d::Zero();
+      for (int k = 0; k < 3; ++k) rhs[k](v) = moves ? dt * laplacian(k) : 0.0;
     });
     solver.compute(a);
     // The previous step warm-starts this one: the flow changes slowly between steps.
     for (int k = 0; k < 3; ++k) {
-      step.col(k) = solver.solveWithGuess(rhs.col(k), step.col(k));
+      step[k] = solver.solveWithGuess(rhs[k], step[k]);
     }
-    ForEachIndex(n, [&](int v) { (*x)[v] += step.row(v).transpose().cast<float>(); });
+    ForEachIndex(n, [&](int v) {
+      (*x)[v] += Eigen::Vector3d(step[0](v), step[1](v), step[2](v)).cast<float>();
+    });
     progress->Advance();
   }
 }
