@@ -1,5 +1,8 @@
 #include "fringe/mesh/topology.h"
 
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
+
 #include <algorithm>
 #include <cstdint>
 #include <numeric>
@@ -52,18 +55,29 @@ VertexNeighbours BuildVertexNeighbours(const SurfaceMesh& mesh) {
       },
       &out.offsets,
       &out.indices);
-  // Sort and deduplicate each row in place, then compact.
+  // Sort and deduplicate each row in place (rows in parallel), then compact.
+  std::vector<int> unique_count(n + 1, 0);
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t v = range.begin(); v != range.end(); ++v) {
+                        auto begin = out.indices.begin() + out.offsets[v];
+                        auto end = out.indices.begin() + out.offsets[v + 1];
+                        std::sort(begin, end);
+                        unique_count[v + 1] = static_cast<int>(std::unique(begin, end) - begin);
+                      }
+                    });
   std::vector<int> offsets(n + 1, 0);
-  std::size_t write = 0;
-  for (std::size_t v = 0; v < n; ++v) {
-    auto begin = out.indices.begin() + out.offsets[v];
-    auto end = out.indices.begin() + out.offsets[v + 1];
-    std::sort(begin, end);
-    end = std::unique(begin, end);
-    for (auto it = begin; it != end; ++it) out.indices[write++] = *it;
-    offsets[v + 1] = static_cast<int>(write);
-  }
-  out.indices.resize(write);
+  std::partial_sum(unique_count.begin(), unique_count.end(), offsets.begin());
+  std::vector<int> indices(static_cast<std::size_t>(offsets[n]));
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 4096),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t v = range.begin(); v != range.end(); ++v) {
+                        std::copy_n(out.indices.begin() + out.offsets[v],
+                                    offsets[v + 1] - offsets[v],
+                                    indices.begin() + offsets[v]);
+                      }
+                    });
+  out.indices = std::move(indices);
   out.offsets = std::move(offsets);
   return out;
 }
