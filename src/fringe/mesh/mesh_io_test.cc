@@ -1,0 +1,715 @@
+#include "fringe/mesh/mesh_io.h"
+
+#include "fringe/core/error.h"
+#include "fringe/core/test_util.h"
+
+#include <gtest/gtest.h>
+#include <opencv2/imgcodecs.hpp>
+
+#include <bit>
+#include <cmath>
+#include <cstring>
+#include <fstream>
+#include <random>
+
+namespace fringe {
+namespace {
+
+// Expects `statement` to throw exactly `ErrorType` with exactly `message`.
+#define EXPECT_ERROR(statement, ErrorType, message)                         \
+  do {                                                                      \
+    try {                                                                   \
+      statement;                                                            \
+      ADD_FAILURE() << "no " #ErrorType " thrown, expected: " << (message); \
+    } catch (const ErrorType& e) {                                          \
+      EXPECT_EQ(std::string(e.what()), std::string(message));               \
+    } catch (const std::exception& e) {                                     \
+      ADD_FAILURE() << "expected " #ErrorType ", got: " << e.what();        \
+    }                                                                       \
+  } while (0)
+
+// Texture v is flipped between SurfaceMesh (downwards) and PLY (upwards) in float:
+// fl(1 − fl(1 − v)) differs from v by at most half an ulp of 1 (2^-24 · ½ = 2^-25) for v in
+// [0, 1] (1 − v is exact for v >= 0.5 by Sterbenz, and for v < 0.5 the second subtraction is).
+constexpr float kPlyUvTolerance = 0x1p-25f;
+
+// An n × n grid of random vertices (random mantissas test bit-exactness) with random unit
+// normals, colours, quality, uvs in [0, 1] and a random BGR texture; two triangles per cell.
+SurfaceMesh RandomGrid(int n) {
+  std::mt19937_64 rng = testing::TestRng();
+  std::uniform_real_distribution<float> coordinate(-500.0f, 500.0f);
+  std::uniform_real_distribution<float> unit(0.0f, 1.0f);
+  std::normal_distribution<float> gauss;
+  std::uniform_int_distribution<int> byte(0, 255);
+  SurfaceMesh mesh;
+  for (int v = 0; v < n * n; ++v) {
+    mesh.vertices.emplace_back(coordinate(rng), coordinate(rng), coordinate(rng));
+    mesh.normals.push_back(Eigen::Vector3f(gauss(rng), gauss(rng), gauss(rng)).normalized());
+    mesh.colors.emplace_back(byte(rng), byte(rng), byte(rng));
+    mesh.quality.push_back(100.0f * unit(rng));
+    mesh.uvs.emplace_back(unit(rng), unit(rng));
+  }
+  for (int r = 0; r + 1 < n; ++r) {
+    for (int c = 0; c + 1 < n; ++c) {
+      const int a = r * n + c;
+      mesh.triangles.emplace_back(a, a + 1, a + n + 1);
+      mesh.triangles.emplace_back(a, a + n + 1, a + n);
+    }
+  }
+  mesh.texture.create(12, 16, CV_8UC3);
+  cv::randu(mesh.texture, 0, 256);
+  return mesh;
+}
+
+void WriteBytes(const std::filesystem::path& path, const std::string& bytes) {
+  std::ofstream out(path, std::ios::binary);
+  out.write(bytes.data(), static_cast<std::streamsize>(bytes.size()));
+}
+
+std::string ReadBytes(const std::filesystem::path& path) {
+  std::ifstream in(path, std::ios::binary);
+  return std::string(std::istreambuf_iterator<char>(in), {});
+}
+
+template <typename T>
+void AppendBigEndian(std::string* out, T value) {
+  char bytes[sizeof(T)];
+  std::memcpy(bytes, &value, sizeof(T));
+  if constexpr (std::endian::native == std::endian::little) std::reverse(bytes, bytes + sizeof(T));
+  out->append(bytes, sizeof(T));
+}
+
+template <typename T>
+void AppendLittleEndian(std::string* out, T value) {
+  char bytes[sizeof(T)];
+  std::memcpy(bytes, &value, sizeof(T));
+  if constexpr (std::endian::native == std::endian::big) std::reverse(bytes, bytes + sizeof(T));
+  out->append(bytes, sizeof(T));
+}
+
+bool SameImage(const cv::Mat& a, const cv::Mat& b) {
+  return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0.0;
+}
+
+TEST(MeshIoTest, FormatFromTheExtensionIgnoringCase) {
+  EXPECT_EQ(MeshFileFormatFromPath("a/scan.ply"), MeshFileFormat::kPly);
+  EXPECT_EQ(MeshFileFormatFromPath("scan.PLY"), MeshFileFormat::kPly);
+  EXPECT_EQ(MeshFileFormatFromPath("scan.Obj"), MeshFileFormat::kObj);
+  EXPECT_EQ(MeshFileFormatFromPath("scan.stl"), MeshFileFormat::kStl);
+  EXPECT_ERROR(MeshFileFormatFromPath("scan.xyz"),
+               InvalidArgumentError,
+               "scan.xyz: unknown mesh format \".xyz\" (expected .ply, .obj or .stl)");
+  EXPECT_ERROR(MeshFileFormatFromPath("scan"),
+               InvalidArgumentError,
+               "scan: unknown mesh format \"\" (expected .ply, .obj or .stl)");
+}
+
+TEST(MeshIoTest, PlyRoundTripIsExactInBinaryAndAscii) {
+  const auto dir = testing::TempDir();
+  const SurfaceMesh mesh = RandomGrid(9);
+  for (const bool ascii : {false, true}) {
+    SCOPED_TRACE(ascii ? "ascii" : "binary");
+    const auto path = dir / (ascii ? "ascii.ply" : "binary.ply");
+    MeshWriteOptions options;
+    options.ascii = ascii;
+    WriteSurfaceMesh(mesh, path, options);
+    const std::string bytes = ReadBytes(path);
+    EXPECT_EQ(bytes.rfind(ascii ? "ply\nformat ascii 1.0\ncomment generated by fringe\n"
+                                : "ply\nformat binary_little_endian 1.0\n"
+                                  "comment generated by fringe\n",
+                          0),
+              0u);
+    const SurfaceMesh read = ReadSurfaceMesh(path);
+    // Binary stores the floats; ASCII their shortest round-trip text: both exact.
+    EXPECT_EQ(read.vertices, mesh.vertices);
+    EXPECT_EQ(read.triangles, mesh.triangles);
+    EXPECT_EQ(read.normals, mesh.normals);
+    EXPECT_EQ(read.colors, mesh.colors);
+    EXPECT_EQ(read.quality, mesh.quality);
+    ASSERT_EQ(read.uvs.size(), mesh.uvs.size());
+    for (std::size_t v = 0; v < mesh.uvs.size(); ++v) {
+      EXPECT_EQ(read.uvs[v].x(), mesh.uvs[v].x()) << v;
+      EXPECT_NEAR(read.uvs[v].y(), mesh.uvs[v].y(), kPlyUvTolerance) << v;
+    }
+    EXPECT_TRUE(SameImage(read.texture, mesh.texture));
+    EXPECT_TRUE(std::filesystem::exists(dir / (ascii ? "ascii.png" : "binary.png")));
+  }
+}
+
+TEST(MeshIoTest, ObjRoundTripIsExactWithTextureBeside) {
+  const auto dir = testing::TempDir();
+  const SurfaceMesh mesh = RandomGrid(9);
+  WriteSurfaceMesh(mesh, dir / "grid.obj");
+  EXPECT_NE(ReadBytes(dir / "grid.mtl").find("\nmap_Kd grid.png\n"), std::string::npos);
+  EXPECT_NE(ReadBytes(dir / "grid.obj").find("\nmtllib grid.mtl\n"), std::string::npos);
+  const SurfaceMesh read = ReadSurfaceMesh(dir / "grid.obj");
+  EXPECT_EQ(read.vertices, mesh.vertices);
+  EXPECT_EQ(read.triangles, mesh.triangles);
+  EXPECT_EQ(read.normals, mesh.normals);
+  // Colours go through c / 255 in float and back through round(255 · c'): exact for bytes.
+  EXPECT_EQ(read.colors, mesh.colors);
+  // OBJ's v is flipped in double, which is exact for these floats (mesh_io_obj.cc).
+  EXPECT_EQ(read.uvs, mesh.uvs);
+  EXPECT_TRUE(read.quality.empty());  // OBJ has no quality
+  EXPECT_TRUE(SameImage(read.texture, mesh.texture));
+}
+
+TEST(MeshIoTest, StlRoundTripWeldsBackToTheSameTriangles) {
+  const auto dir = testing::TempDir();
+  const SurfaceMesh mesh = RandomGrid(9);
+  for (const bool ascii : {false, true}) {
+    SCOPED_TRACE(ascii ? "ascii" : "binary");
+    const auto path = dir / (ascii ? "ascii.stl" : "binary.stl");
+    MeshWriteOptions options;
+    options.ascii = ascii;
+    WriteSurfaceMesh(mesh, path, options);
+    const std::string bytes = ReadBytes(path);
+    if (ascii) {
+      EXPECT_EQ(bytes.rfind("solid fringe\nfacet normal ", 0), 0u);
+      EXPECT_EQ(bytes.substr(bytes.size() - 16), "endsolid fringe\n");
+    } else {
+      EXPECT_EQ(bytes.size(), 84 + 50 * mesh.TriangleCount());
+      EXPECT_EQ(bytes.substr(0, 7), std::string("fringe\0", 7));
+    }
+    const SurfaceMesh read = ReadSurfaceMesh(path);
+    // Welding numbers vertices by first appearance: compare the triangles' corners.
+    EXPECT_EQ(read.VertexCount(), mesh.VertexCount());
+    ASSERT_EQ(read.TriangleCount(), mesh.TriangleCount());
+    for (std::size_t t = 0; t < mesh.TriangleCount(); ++t) {
+      for (int k = 0; k < 3; ++k) {
+        ASSERT_EQ(read.vertices[read.triangles[t](k)], mesh.vertices[mesh.triangles[t](k)]) << t;
+      }
+    }
+    EXPECT_TRUE(read.normals.empty());
+  }
+}
+
+TEST(MeshIoTest, StlStoresUnitFaceNormals) {
+  const auto dir = testing::TempDir();
+  SurfaceMesh mesh;
+  // A right triangle in the plane z = 2, counter-clockwise from +z: normal (0, 0, 1).
+  mesh.vertices = {{0, 0, 2}, {3, 0, 2}, {0, 4, 2}};
+  mesh.triangles = {{0, 1, 2}};
+  WriteSurfaceMesh(mesh, dir / "t.stl");
+  const std::string bytes = ReadBytes(dir / "t.stl");
+  ASSERT_EQ(bytes.size(), 134u);
+  float normal[3];
+  std::memcpy(normal, bytes.data() + 84, 12);  // little-endian host (x86, ARM)
+  EXPECT_EQ(normal[0], 0.0f);
+  EXPECT_EQ(normal[1], 0.0f);
+  EXPECT_EQ(normal[2], 1.0f);
+}
+
+TEST(MeshIoTest, OptionsLeaveAttributesOut) {
+  const auto dir = testing::TempDir();
+  const SurfaceMesh mesh = RandomGrid(4);
+  MeshWriteOptions options;
+  options.normals = false;
+  options.colors = false;
+  options.quality = false;
+  options.texture = false;
+  for (const char* name : {"bare.ply", "bare.obj"}) {
+    SCOPED_TRACE(name);
+    WriteSurfaceMesh(mesh, dir / name, options);
+    const SurfaceMesh read = ReadSurfaceMesh(dir / name);
+    EXPECT_EQ(read.vertices, mesh.vertices);
+    EXPECT_EQ(read.triangles, mesh.triangles);
+    EXPECT_TRUE(read.normals.empty());
+    EXPECT_TRUE(read.colors.empty());
+    EXPECT_TRUE(read.quality.empty());
+    EXPECT_TRUE(read.uvs.empty());
+    EXPECT_TRUE(read.texture.empty());
+  }
+  EXPECT_FALSE(std::filesystem::exists(dir / "bare.png"));
+  EXPECT_FALSE(std::filesystem::exists(dir / "bare.mtl"));
+}
+
+TEST(MeshIoTest, PointCloudsRoundTripInPlyAndObj) {
+  const auto dir = testing::TempDir();
+  SurfaceMesh cloud = RandomGrid(5);
+  cloud.triangles.clear();
+  cloud.uvs.clear();
+  cloud.texture = cv::Mat();
+  for (const bool ascii : {false, true}) {
+    MeshWriteOptions options;
+    options.ascii = ascii;
+    WriteSurfaceMesh(cloud, dir / "cloud.ply", options);
+    const SurfaceMesh read = ReadSurfaceMesh(dir / "cloud.ply");
+    EXPECT_EQ(read.vertices, cloud.vertices);
+    EXPECT_TRUE(read.triangles.empty());
+    EXPECT_EQ(read.normals, cloud.normals);
+    EXPECT_EQ(read.colors, cloud.colors);
+    EXPECT_EQ(read.quality, cloud.quality);
+  }
+  WriteSurfaceMesh(cloud, dir / "cloud.obj");
+  const SurfaceMesh read = ReadSurfaceMesh(dir / "cloud.obj");
+  EXPECT_EQ(read.vertices, cloud.vertices);
+  EXPECT_TRUE(read.triangles.empty());
+  EXPECT_EQ(read.normals, cloud.normals);  // one vn per v line
+  EXPECT_EQ(read.colors, cloud.colors);
+}
+
+TEST(MeshIoTest, GreyTextureStaysGrey) {
+  const auto dir = testing::TempDir();
+  SurfaceMesh mesh = RandomGrid(3);
+  mesh.texture.create(5, 7, CV_8UC1);
+  cv::randu(mesh.texture, 0, 256);
+  WriteSurfaceMesh(mesh, dir / "grey.obj");
+  EXPECT_TRUE(SameImage(ReadSurfaceMesh(dir / "grey.obj").texture, mesh.texture));
+}
+
+// A PLY as other tools write it: big-endian, double coordinates, colours with alpha, an
+// unknown property, an element without and one with a list between vertices and faces, a
+// uint index list with a quad, and a face property after the list.
+TEST(MeshIoTest, ReadsAForeignBigEndianPly) {
+  const auto dir = testing::TempDir();
+  std::string ply =
+      "ply\n"
+      "format binary_big_endian 1.0\n"
+      "comment written by another tool\n"
+      "obj_info a square and a triangle\n"
+      "element vertex 5\n"
+      "property double x\n"
+      "property float64 y\n"
+      "property double z\n"
+      "property int flags\n"
+      "property uint8 red\n"
+      "property uchar green\n"
+      "property uchar blue\n"
+      "property uchar alpha\n"
+      "property float nx\n"
+      "property float ny\n"
+      "property float nz\n"
+      "element camera 1\n"
+      "property float view_px\n"
+      "property short view_py\n"
+      "element edge 2\n"
+      "property list int int vertex_pair\n"
+      "property ushort crease\n"
+      "element face 2\n"
+      "property list uchar uint vertex_indices\n"
+      "property uchar flags\n"
+      "end_header\n";
+  const double xyz[5][3] = {{0, 0, 0}, {1.25, 0, 0}, {1.25, 1.25, 0}, {0, 1.25, 0}, {2, 3, 0.1}};
+  for (int v = 0; v < 5; ++v) {
+    for (int c = 0; c < 3; ++c) AppendBigEndian(&ply, xyz[v][c]);
+    AppendBigEndian<std::int32_t>(&ply, 0x12345678);
+    for (int c = 0; c < 4; ++c) ply += static_cast<char>(10 * v + c);
+    for (float n : {0.0f, 0.0f, 1.0f}) AppendBigEndian(&ply, n);
+  }
+  AppendBigEndian(&ply, 7.5f);
+  AppendBigEndian<std::int16_t>(&ply, -3);
+  for (int e = 0; e < 2; ++e) {
+    AppendBigEndian<std::int32_t>(&ply, 2);
+    AppendBigEndian<std::int32_t>(&ply, e);
+    AppendBigEndian<std::int32_t>(&ply, e + 1);
+    AppendBigEndian<std::uint16_t>(&ply, 9);
+  }
+  ply += static_cast<char>(4);
+  for (std::uint32_t i : {0u, 1u, 2u, 3u}) AppendBigEndian(&ply, i);
+  ply += static_cast<char>(1);
+  ply += static_cast<char>(3);
+  for (std::uint32_t i : {1u, 4u, 2u}) AppendBigEndian(&ply, i);
+  ply += static_cast<char>(0);
+  WriteBytes(dir / "foreign.ply", ply);
+
+  const SurfaceMesh mesh = ReadSurfaceMesh(dir / "foreign.ply");
+  ASSERT_EQ(mesh.VertexCount(), 5u);
+  for (int v = 0; v < 5; ++v) {
+    EXPECT_EQ(mesh.vertices[v], Eigen::Vector3d(xyz[v][0], xyz[v][1], xyz[v][2]).cast<float>());
+    EXPECT_EQ(mesh.colors[v], Rgb8(10 * v, 10 * v + 1, 10 * v + 2));
+    EXPECT_EQ(mesh.normals[v], Eigen::Vector3f(0, 0, 1));
+  }
+  // The quad is fanned from its first corner.
+  const std::vector<Eigen::Vector3i> triangles = {{0, 1, 2}, {0, 2, 3}, {1, 4, 2}};
+  EXPECT_EQ(mesh.triangles, triangles);
+  EXPECT_TRUE(mesh.quality.empty());
+  EXPECT_TRUE(mesh.uvs.empty());
+}
+
+// ASCII as MeshLab and Open3D write it: CRLF line ends, float colours 0..1, vertex_index,
+// texture coordinates with a TextureFile comment, signed char/short properties.
+TEST(MeshIoTest, ReadsAForeignAsciiPly) {
+  const auto dir = testing::TempDir();
+  cv::Mat texture(4, 4, CV_8UC3, cv::Scalar(1, 2, 3));
+  ASSERT_TRUE(cv::imwrite((dir / "skin.png").string(), texture));
+  WriteBytes(dir / "ascii.ply",
+             "ply\r\nformat ascii 1.0\r\ncomment TextureFile skin.png\r\n"
+             "element vertex 3\r\n"
+             "property float32 x\r\nproperty float32 y\r\nproperty float32 z\r\n"
+             "property float red\r\nproperty float green\r\nproperty float blue\r\n"
+             "property char tag\r\nproperty float quality\r\n"
+             "property float texture_u\r\nproperty float texture_v\r\n"
+             "element face 1\r\nproperty list uint8 int16 vertex_index\r\n"
+             "end_header\r\n"
+             "0 0 0 1 0 0.5 -3 12.5 0 0\r\n"
+             "\r\n"
+             "+1e1 0 0 0 1 0 -4 13 1 0.25\r\n"
+             "0 10 -0 0.2 0.4 1 5 14 0 1\r\n"
+             "3 0 1 2\r\n");
+  const SurfaceMesh mesh = ReadSurfaceMesh(dir / "ascii.ply");
+  ASSERT_EQ(mesh.VertexCount(), 3u);
+  EXPECT_EQ(mesh.vertices[1], Eigen::Vector3f(10, 0, 0));
+  EXPECT_EQ(mesh.colors[0], Rgb8(255, 0, 128));  // round(0.5 · 255) = 128
+  EXPECT_EQ(mesh.colors[2], Rgb8(51, 102, 255));
+  EXPECT_EQ(mesh.quality, std::vector<float>({12.5f, 13.0f, 14.0f}));
+  // v flipped to the image convention.
+  EXPECT_EQ(mesh.uvs[1], Eigen::Vector2f(1.0f, 0.75f));
+  EXPECT_EQ(mesh.uvs[2], Eigen::Vector2f(0.0f, 0.0f));
+  EXPECT_EQ(mesh.triangles, std::vector<Eigen::Vector3i>({{0, 1, 2}}));
+  EXPECT_TRUE(SameImage(mesh.texture, texture));
+}
+
+TEST(MeshIoTest, PlyUvsWithoutATextureFileAreDropped) {
+  const auto dir = testing::TempDir();
+  WriteBytes(dir / "uv.ply",
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\n"
+             "property float z\nproperty float s\nproperty float t\nend_header\n1 2 3 0.5 0.5\n");
+  const SurfaceMesh mesh = ReadSurfaceMesh(dir / "uv.ply");
+  EXPECT_EQ(mesh.vertices, std::vector<Eigen::Vector3f>({{1, 2, 3}}));
+  EXPECT_TRUE(mesh.uvs.empty());
+}
+
+// An OBJ as other tools write it: comments, groups, smoothing, negative indices, every face
+// form, a quad, and a vertex with two texture coordinates (a seam) that becomes two vertices.
+TEST(MeshIoTest, ReadsAForeignObjWithSeamsAndRelativeIndices) {
+  const auto dir = testing::TempDir();
+  cv::Mat texture(8, 8, CV_8UC3, cv::Scalar(9, 8, 7));
+  ASSERT_TRUE(cv::imwrite((dir / "wood grain.png").string(), texture));
+  WriteBytes(dir / "m.mtl", "newmtl wood\nKd 1 1 1\nmap_Kd wood grain.png\n");
+  WriteBytes(dir / "m.obj",
+             "# a foreign file\r\n"
+             "mtllib m.mtl\r\n"
+             "o thing\n"
+             "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nv 2 0 0 1\n"
+             "vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nvt 0.5 0.25\n"
+             "vn 0 0 1\nvn 0 0 -1\n"
+             "g part\nusemtl wood\ns 1\n"
+             "f 1/1/1 2/2/1 3/3/1 4/4/1\n"        // quad: two triangles
+             "f -4/-1 -1/-5 -2/-3  # relative\n"  // v 2, 5, 4 with vt 5, 1, 3
+             "f 1//2 2//2 5//2\n"                 // no texture coordinates
+             "l 1 2\n");
+  const SurfaceMesh mesh = ReadSurfaceMesh(dir / "m.obj");
+  // v 2 is used with vt 2, then vt 5 (a copy), then none (another copy); v 4 with vt 4 and
+  // vt 3 (a copy); v 1 with vt 1 and none (a copy); v 5 with vt 1, then none (a copy).
+  ASSERT_EQ(mesh.VertexCount(), 5u + 5u);
+  ASSERT_EQ(mesh.TriangleCount(), 4u);
+  EXPECT_EQ(mesh.triangles[0], Eigen::Vector3i(0, 1, 2));
+  EXPECT_EQ(mesh.triangles[1], Eigen::Vector3i(0, 2, 3));
+  const Eigen::Vector3i relative = mesh.triangles[2];
+  EXPECT_EQ(mesh.vertices[relative(0)], Eigen::Vector3f(1, 0, 0));
+  EXPECT_EQ(mesh.vertices[relative(1)], Eigen::Vector3f(2, 0, 0));
+  EXPECT_EQ(mesh.vertices[relative(2)], Eigen::Vector3f(0, 1, 0));
+  EXPECT_EQ(mesh.uvs[relative(0)], Eigen::Vector2f(0.5f, 0.75f));  // vt 0.5 0.25, v flipped
+  EXPECT_EQ(mesh.uvs[relative(1)], Eigen::Vector2f(0.0f, 1.0f));
+  EXPECT_EQ(mesh.uvs[relative(2)], Eigen::Vector2f(1.0f, 0.0f));
+  EXPECT_NE(relative(0), 1);  // v 2 is claimed by vt 2 in the first face
+  EXPECT_EQ(mesh.uvs[1], Eigen::Vector2f(1.0f, 1.0f));
+  EXPECT_EQ(mesh.normals[0], Eigen::Vector3f(0, 0, 1));
+  EXPECT_EQ(mesh.normals[mesh.triangles[3](2)], Eigen::Vector3f(0, 0, -1));
+  EXPECT_TRUE(SameImage(mesh.texture, texture));
+}
+
+TEST(MeshIoTest, ReadsMeshLabObjVertexColours) {
+  const auto dir = testing::TempDir();
+  WriteBytes(dir / "c.obj", "v 0 0 0 1 0 0\nv 1 0 0 0 0.5 1\nv 0 1 0 0.2 0.2 0.2\nf 1 2 3\n");
+  const SurfaceMesh mesh = ReadSurfaceMesh(dir / "c.obj");
+  EXPECT_EQ(mesh.colors, std::vector<Rgb8>({{255, 0, 0}, {0, 128, 255}, {51, 51, 51}}));
+}
+
+TEST(MeshIoTest, BinaryStlThatStartsWithSolidIsReadAsBinary) {
+  const auto dir = testing::TempDir();
+  std::string stl = "solid but binary";
+  stl.resize(80, ' ');
+  AppendLittleEndian<std::uint32_t>(&stl, 2);
+  // Two triangles sharing an edge; the second repeats a corner with -0 for +0.
+  const float triangles[2][4][3] = {{{0, 0, 1}, {0, 0, 0}, {1, 0, 0}, {0, 1, 0}},
+                                    {{0, 0, 1}, {1, 0, 0}, {1, 1, 0}, {0, 1, -0.0f}}};
+  for (const auto& t : triangles) {
+    for (const auto& p : t) {
+      for (float c : p) AppendLittleEndian(&stl, c);
+    }
+    stl += std::string(2, '\0');
+  }
+  WriteBytes(dir / "s.stl", stl);
+  const SurfaceMesh mesh = ReadSurfaceMesh(dir / "s.stl");
+  EXPECT_EQ(mesh.vertices,
+            std::vector<Eigen::Vector3f>({{0, 0, 0}, {1, 0, 0}, {0, 1, 0}, {1, 1, 0}}));
+  EXPECT_EQ(mesh.triangles, std::vector<Eigen::Vector3i>({{0, 1, 2}, {1, 3, 2}}));
+}
+
+TEST(MeshIoTest, StlDropsTrianglesThatWeldingCollapses) {
+  const auto dir = testing::TempDir();
+  WriteBytes(dir / "w.stl",
+             "solid w\n"
+             "facet normal 0 0 1\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 0 1 0\n"
+             " endloop\nendfacet\n"
+             "facet normal 0 0 0\n outer loop\n  vertex 1 0 0\n  vertex 1 0 0\n  vertex 0 1 0\n"
+             " endloop\nendfacet\n"
+             // A sliver of zero area with distinct corners stays.
+             "facet normal 0 0 0\n outer loop\n  vertex 0 0 0\n  vertex 1 0 0\n  vertex 2 0 0\n"
+             " endloop\nendfacet\n"
+             "endsolid w\n");
+  const SurfaceMesh mesh = ReadSurfaceMesh(dir / "w.stl");
+  EXPECT_EQ(mesh.VertexCount(), 4u);
+  EXPECT_EQ(mesh.triangles, std::vector<Eigen::Vector3i>({{0, 1, 2}, {0, 1, 3}}));
+}
+
+// ---------------------------------------------------------------------------------------------
+// Bad input: every error names the file and what is wrong.
+
+TEST(MeshIoTest, MissingAndUnknownFilesAreNamed) {
+  const auto dir = testing::TempDir();
+  const std::string missing = (dir / "missing.ply").string();
+  EXPECT_ERROR(ReadSurfaceMesh(missing), IoError, missing + ": does not exist");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(dir / "a.xyz"),
+      InvalidArgumentError,
+      (dir / "a.xyz").string() + ": unknown mesh format \".xyz\" (expected .ply, .obj or .stl)");
+  EXPECT_ERROR(
+      WriteSurfaceMesh(RandomGrid(2), dir / "a.off"),
+      InvalidArgumentError,
+      (dir / "a.off").string() + ": unknown mesh format \".off\" (expected .ply, .obj or .stl)");
+  std::filesystem::create_directories(dir / "folder.obj");
+  EXPECT_ERROR(ReadSurfaceMesh(dir / "folder.obj"),
+               IoError,
+               (dir / "folder.obj").string() + ": is a folder, expected a mesh file");
+  const std::string unwritable = (dir / "no_such_folder" / "m.ply").string();
+  EXPECT_ERROR(WriteSurfaceMesh(RandomGrid(2), unwritable),
+               IoError,
+               unwritable + ": cannot open for writing");
+}
+
+TEST(MeshIoTest, EmptyFilesHaveNoVertices) {
+  const auto dir = testing::TempDir();
+  for (const char* name : {"e.ply", "e.obj", "e.stl"}) {
+    WriteBytes(dir / name, "");
+    EXPECT_ERROR(ReadSurfaceMesh(dir / name), FormatError, (dir / name).string() + ": no vertices");
+  }
+  WriteBytes(dir / "zero.ply",
+             "ply\nformat binary_little_endian 1.0\nelement vertex 0\nproperty float x\n"
+             "property float y\nproperty float z\nend_header\n");
+  EXPECT_ERROR(ReadSurfaceMesh(dir / "zero.ply"),
+               FormatError,
+               (dir / "zero.ply").string() + ": no vertices");
+  WriteBytes(dir / "comments.obj", "# nothing\ng empty\n");
+  EXPECT_ERROR(ReadSurfaceMesh(dir / "comments.obj"),
+               FormatError,
+               (dir / "comments.obj").string() + ": no vertices");
+  std::string stl(80, '\0');
+  AppendLittleEndian<std::uint32_t>(&stl, 0);
+  WriteBytes(dir / "zero.stl", stl);
+  EXPECT_ERROR(ReadSurfaceMesh(dir / "zero.stl"),
+               FormatError,
+               (dir / "zero.stl").string() + ": no vertices");
+}
+
+TEST(MeshIoTest, BadPlyHeadersNameTheLine) {
+  const auto dir = testing::TempDir();
+  const std::string file = (dir / "h.ply").string();
+  WriteBytes(file, "PLY\nformat ascii 1.0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": not a PLY file (the first line is not \"ply\")");
+  WriteBytes(file, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float16 x\nend_header\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 4 (\"property float16 x\"): unknown property type \"float16\"");
+  WriteBytes(file,
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty list float int i\nend_header\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file),
+      FormatError,
+      file + ": line 4 (\"property list float int i\"): a list length must have an integer type");
+  WriteBytes(file, "ply\nformat ascii 1.0\nelement vertex many\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file),
+      FormatError,
+      file + ": line 3 (\"element vertex many\"): the count is not a non-negative integer");
+  WriteBytes(file, "ply\nformat binary_middle_endian 1.0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file +
+                   ": line 2 (\"format binary_middle_endian 1.0\"): unknown encoding (expected "
+                   "ascii, binary_little_endian or binary_big_endian)");
+  WriteBytes(file, "ply\nformat ascii 1.0\nvertices 3\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 3 (\"vertices 3\"): unknown keyword \"vertices\"");
+  WriteBytes(file, "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file), FormatError, file + ": truncated PLY header (no end_header line)");
+  WriteBytes(file, "ply\nelement vertex 1\nproperty float x\nend_header\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": the PLY header has no format line");
+  WriteBytes(file,
+             "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float "
+             "y\nend_header\n1 2\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file), FormatError, file + ": the vertex element has no x, y or z property");
+}
+
+// A binary PLY of 100 vertices and 50 triangles cut short.
+TEST(MeshIoTest, TruncatedBinaryPlyNamesTheItem) {
+  const auto dir = testing::TempDir();
+  SurfaceMesh mesh = RandomGrid(10);  // 100 vertices, 162 triangles
+  mesh.triangles.resize(50);
+  const auto path = dir / "t.ply";
+  const std::string file = path.string();
+  WriteSurfaceMesh(mesh, path);
+  const std::string bytes = ReadBytes(path);
+  const std::size_t data = bytes.find("end_header\n") + 11;
+  const std::size_t stride = 12 + 12 + 3 + 4 + 8;  // xyz, normal, rgb, quality, uv
+  ASSERT_EQ(bytes.size(), data + 100 * stride + 50 * 13);
+  WriteBytes(path, bytes.substr(0, data + 17 * stride + 5));
+  EXPECT_ERROR(ReadSurfaceMesh(path), FormatError, file + ": truncated at vertex 17 of 100");
+  WriteBytes(path, bytes.substr(0, data + 100 * stride + 3 * 13 + 7));
+  EXPECT_ERROR(ReadSurfaceMesh(path), FormatError, file + ": truncated at face 3 of 50");
+  WriteBytes(path, bytes.substr(0, data + 100 * stride));
+  EXPECT_ERROR(ReadSurfaceMesh(path), FormatError, file + ": truncated at face 0 of 50");
+}
+
+TEST(MeshIoTest, BadAsciiPlyDataNamesTheLine) {
+  const auto dir = testing::TempDir();
+  const std::string file = (dir / "a.ply").string();
+  const std::string header =
+      "ply\nformat ascii 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+      "property float z\nelement face 2\nproperty list uchar int vertex_indices\nend_header\n";
+  const std::string vertices = "0 0 0\n1 0 0\n0 1 0\n1 1 0\n";
+  WriteBytes(file, header + "0 0 0\n1 0 abc\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": line 11: not a number: \"abc\"");
+  WriteBytes(file, header + "0 0 0\n1 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": line 11: vertex 1 has too few values");
+  WriteBytes(file, header + "0 0 0 7\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 10: vertex 0 has more values than its properties");
+  WriteBytes(file, header + vertices + "3 0 1 2\n3 1 7 2\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 15: face 1 of 2: vertex index 7 out of range (4 vertices)");
+  WriteBytes(file, header + vertices + "3 0 1 2\n3 1 -1 2\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 15: face 1 of 2: vertex index -1 out of range (4 vertices)");
+  WriteBytes(file, header + vertices + "3 0 1 2\n2 1 2\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 15: face 1 of 2: 2 vertices (a face needs at least 3)");
+  WriteBytes(file, header + vertices + "3 0 1 2\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": truncated at face 1 of 2");
+  WriteBytes(file, header + "0 0 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": truncated at vertex 1 of 4");
+  // Parsed fine, but not a valid mesh: the SurfaceMesh::IsValid reason.
+  WriteBytes(file, header + "0 0 0\nnan 0 0\n0 1 0\n1 1 0\n3 0 1 2\n3 1 3 2\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file), FormatError, file + ": vertices[1] is not finite (nan   0   0)");
+  WriteBytes(file, header + vertices + "3 0 1 2\n3 1 3 1\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file), FormatError, file + ": triangles[1] is degenerate (vertex 1 twice)");
+}
+
+TEST(MeshIoTest, BadBinaryFaceIndexNamesTheFace) {
+  const auto dir = testing::TempDir();
+  const std::string file = (dir / "b.ply").string();
+  std::string ply =
+      "ply\nformat binary_little_endian 1.0\nelement vertex 3\nproperty float x\n"
+      "property float y\nproperty float z\nelement face 1\n"
+      "property list uchar int vertex_indices\nend_header\n";
+  for (int i = 0; i < 9; ++i) AppendLittleEndian(&ply, static_cast<float>(i % 4 == 0));
+  ply += static_cast<char>(3);
+  for (int i : {0, 3, 1}) AppendLittleEndian<std::int32_t>(&ply, i);
+  WriteBytes(file, ply);
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": face 0 of 1: vertex index 3 out of range (3 vertices)");
+}
+
+TEST(MeshIoTest, BadObjLinesAreNamed) {
+  const auto dir = testing::TempDir();
+  const std::string file = (dir / "b.obj").string();
+  WriteBytes(file, "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 x 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": line 4: not a number: \"x\"");
+  WriteBytes(file, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 4\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 4: vertex index 4 out of range (3 defined so far)");
+  WriteBytes(file, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 4: vertex index 0 out of range (3 defined so far)");
+  WriteBytes(file, "v 0 0 0\nv 1 0 0\nv 0 1 0\nvt 0 0\nf 1/2 2/1 3/1\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 5: texture coordinate index 2 out of range (1 defined so far)");
+  WriteBytes(file, "v 0 0 0\nv 1 0 0\nf 1 2\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file), FormatError, file + ": line 3: a face needs at least 3 vertices");
+  WriteBytes(file, "v 0 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 1: expected \"v x y z [w]\" or \"v x y z r g b\"");
+  WriteBytes(file, "mtllib gone.mtl\nv 0 0 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": material library \"" + (dir / "gone.mtl").string() + "\" does not exist");
+  WriteBytes(dir / "b.mtl", "newmtl m\nmap_Kd gone.png\n");
+  WriteBytes(file, "mtllib b.mtl\nv 0 0 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": texture \"" + (dir / "gone.png").string() + "\" does not exist");
+  WriteBytes(dir / "bad.png", "not an image");
+  WriteBytes(dir / "b.mtl", "newmtl m\nmap_Kd -s 1 1 1 bad.png\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file),
+      FormatError,
+      file + ": texture \"" + (dir / "bad.png").string() + "\" cannot be read as an image");
+}
+
+TEST(MeshIoTest, BadStlIsNamed) {
+  const auto dir = testing::TempDir();
+  const std::string file = (dir / "b.stl").string();
+  SurfaceMesh mesh = RandomGrid(3);  // 8 triangles
+  WriteSurfaceMesh(mesh, file);
+  const std::string bytes = ReadBytes(file);
+  WriteBytes(file, bytes.substr(0, 84 + 50 * 3 + 20));
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": truncated at triangle 3 of 8");
+  WriteBytes(file, "facet normal 0 0 1\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file),
+      FormatError,
+      file + ": not an STL file (no \"solid\" line, and shorter than the 84-byte binary header)");
+  WriteBytes(file, "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 zero\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": line 5: not a number: \"zero\"");
+  WriteBytes(file,
+             "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file), FormatError, file + ": line 6: a facet with 2 vertices (expected 3)");
+  WriteBytes(file, "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": truncated at triangle 0 (the file ends inside a facet)");
+  WriteBytes(file, "solid x\nvertex 0 0 0\n");
+  EXPECT_ERROR(ReadSurfaceMesh(file),
+               FormatError,
+               file + ": line 2: expected \"facet normal nx ny nz\" or \"endsolid\"");
+}
+
+TEST(MeshIoTest, WritingAnInvalidMeshOrAnStlPointCloudIsRefused) {
+  const auto dir = testing::TempDir();
+  SurfaceMesh mesh = RandomGrid(2);
+  mesh.colors.resize(3);
+  const std::string ply = (dir / "m.ply").string();
+  EXPECT_ERROR(WriteSurfaceMesh(mesh, ply),
+               InvalidArgumentError,
+               ply + ": colors: 3 entries for 4 vertices");
+  SurfaceMesh cloud = RandomGrid(2);
+  cloud.triangles.clear();
+  const std::string stl = (dir / "c.stl").string();
+  EXPECT_ERROR(WriteSurfaceMesh(cloud, stl),
+               InvalidArgumentError,
+               stl + ": STL holds triangles; this mesh has none (write .ply for a point cloud)");
+  EXPECT_FALSE(std::filesystem::exists(stl));
+}
+
+}  // namespace
+}  // namespace fringe
