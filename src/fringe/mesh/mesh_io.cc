@@ -7,24 +7,88 @@
 
 #include <algorithm>
 #include <cctype>
+#include <utility>
+
+#if defined(__unix__) || defined(__APPLE__)
+#include <fcntl.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
+#include <unistd.h>
+#define FRINGE_MESH_IO_MMAP 1
+#ifndef MAP_POPULATE
+#define MAP_POPULATE 0
+#endif
+#else
+#define FRINGE_MESH_IO_MMAP 0
+#endif
 
 namespace fringe {
 namespace mesh_internal {
 
-std::string ReadFileBytes(const std::filesystem::path& path) {
+FileBytes::FileBytes(FileBytes&& other) noexcept
+    : data_(std::exchange(other.data_, nullptr)),
+      size_(std::exchange(other.size_, 0)),
+      mapped_(std::exchange(other.mapped_, false)) {}
+
+FileBytes& FileBytes::operator=(FileBytes&& other) noexcept {
+  if (this != &other) {
+    this->~FileBytes();
+    data_ = std::exchange(other.data_, nullptr);
+    size_ = std::exchange(other.size_, 0);
+    mapped_ = std::exchange(other.mapped_, false);
+  }
+  return *this;
+}
+
+FileBytes::~FileBytes() {
+#if FRINGE_MESH_IO_MMAP
+  if (mapped_) {
+    ::munmap(const_cast<char*>(data_), size_);
+    return;
+  }
+#endif
+  delete[] data_;
+}
+
+FileBytes ReadFileBytes(const std::filesystem::path& path) {
   const std::string file = path.string();
   std::error_code ec;
   if (!std::filesystem::exists(path, ec)) FRINGE_THROW(IoError) << file << ": does not exist";
   if (std::filesystem::is_directory(path, ec)) {
     FRINGE_THROW(IoError) << file << ": is a folder, expected a mesh file";
   }
+  FileBytes bytes;
+#if FRINGE_MESH_IO_MMAP
+  const int fd = ::open(file.c_str(), O_RDONLY);
+  if (fd < 0) FRINGE_THROW(IoError) << file << ": cannot open for reading";
+  struct stat status;
+  if (::fstat(fd, &status) == 0 && status.st_size > 0) {
+    void* data = ::mmap(nullptr,
+                        static_cast<std::size_t>(status.st_size),
+                        PROT_READ,
+                        MAP_PRIVATE | MAP_POPULATE,
+                        fd,
+                        0);
+    if (data != MAP_FAILED) {
+      bytes.data_ = static_cast<const char*>(data);
+      bytes.size_ = static_cast<std::size_t>(status.st_size);
+      bytes.mapped_ = true;
+    }
+  }
+  ::close(fd);
+  if (bytes.mapped_) return bytes;
+    // Not mappable (empty, a pipe, ...): read it.
+#endif
   std::ifstream in(path, std::ios::binary | std::ios::ate);
   if (!in) FRINGE_THROW(IoError) << file << ": cannot open for reading";
   const std::streamoff size = in.tellg();
   if (size < 0) FRINGE_THROW(IoError) << file << ": cannot determine the file size";
-  std::string bytes(static_cast<std::size_t>(size), '\0');
+  if (size == 0) return bytes;
+  auto* data = new char[static_cast<std::size_t>(size)];  // not zero-filled
+  bytes.data_ = data;
+  bytes.size_ = static_cast<std::size_t>(size);
   in.seekg(0);
-  if (size > 0 && !in.read(bytes.data(), size)) FRINGE_THROW(IoError) << file << ": read error";
+  if (!in.read(data, size)) FRINGE_THROW(IoError) << file << ": read error";
   return bytes;
 }
 
@@ -130,7 +194,8 @@ void WriteSurfaceMesh(const SurfaceMesh& mesh,
 SurfaceMesh ReadSurfaceMesh(const std::filesystem::path& path) {
   const MeshFileFormat format = MeshFileFormatFromPath(path);
   const std::string file = path.string();
-  const std::string bytes = mesh_internal::ReadFileBytes(path);
+  const mesh_internal::FileBytes file_bytes = mesh_internal::ReadFileBytes(path);
+  const std::string_view bytes = file_bytes.view();
   if (bytes.empty()) FRINGE_THROW(FormatError) << file << ": no vertices";
   SurfaceMesh mesh;
   switch (format) {

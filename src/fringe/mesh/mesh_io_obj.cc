@@ -18,13 +18,13 @@ constexpr const char* kMaterialName = "material_0";
 // Lines of a text file with their numbers; '#' comments and trailing '\r' removed.
 class LineReader {
  public:
-  explicit LineReader(const std::string& bytes) : bytes_(bytes) {}
+  explicit LineReader(std::string_view bytes) : bytes_(bytes) {}
 
   bool Next(std::string_view* line) {
     if (pos_ >= bytes_.size()) return false;
     std::size_t end = bytes_.find('\n', pos_);
-    if (end == std::string::npos) end = bytes_.size();
-    *line = std::string_view(bytes_).substr(pos_, end - pos_);
+    if (end == std::string_view::npos) end = bytes_.size();
+    *line = bytes_.substr(pos_, end - pos_);
     pos_ = end + 1;
     ++number_;
     const std::size_t hash = line->find('#');
@@ -35,7 +35,7 @@ class LineReader {
   int number() const { return number_; }
 
  private:
-  const std::string& bytes_;
+  std::string_view bytes_;
   std::size_t pos_ = 0;
   int number_ = 0;
 };
@@ -180,8 +180,8 @@ std::filesystem::path FindTexture(const std::vector<std::string>& libraries,
       FRINGE_THROW(FormatError) << file << ": material library \"" << mtl.string()
                                 << "\" does not exist";
     }
-    const std::string bytes = ReadFileBytes(mtl);
-    LineReader lines(bytes);
+    const FileBytes bytes = ReadFileBytes(mtl);
+    LineReader lines(bytes.view());
     std::string_view line;
     while (lines.Next(&line)) {
       SplitWords(line, &words);
@@ -199,7 +199,7 @@ std::filesystem::path FindTexture(const std::vector<std::string>& libraries,
 
 }  // namespace
 
-SurfaceMesh ReadObjMesh(const std::string& bytes,
+SurfaceMesh ReadObjMesh(std::string_view bytes,
                         const std::filesystem::path& path,
                         const std::string& file) {
   ObjParser parser(file);

@@ -4,6 +4,7 @@
 #include "fringe/mesh/mesh_io_internal.h"
 
 #include <array>
+#include <atomic>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -103,15 +104,15 @@ std::vector<std::string_view> SplitWords(std::string_view line) {
   return words;
 }
 
-PlyHeader ParseHeader(const std::string& bytes, const std::string& file) {
+PlyHeader ParseHeader(std::string_view bytes, const std::string& file) {
   PlyHeader header;
   std::size_t pos = 0;
   int line_number = 0;
   auto next_line = [&](std::string_view* line) {
     if (pos >= bytes.size()) return false;
     std::size_t end = bytes.find('\n', pos);
-    if (end == std::string::npos) end = bytes.size();
-    *line = std::string_view(bytes).substr(pos, end - pos);
+    if (end == std::string_view::npos) end = bytes.size();
+    *line = bytes.substr(pos, end - pos);
     if (!line->empty() && line->back() == '\r') line->remove_suffix(1);
     pos = std::min(end + 1, bytes.size());
     ++line_number;
@@ -237,7 +238,7 @@ inline double Decode(const char* data, PlyType type, bool swap) {
 // item, and for ASCII the line, in its errors.
 class PlySource {
  public:
-  PlySource(const std::string& bytes, const PlyHeader& header, const std::string& file)
+  PlySource(std::string_view bytes, const PlyHeader& header, const std::string& file)
       : bytes_(bytes),
         pos_(header.data_offset),
         binary_(header.encoding != PlyEncoding::kAscii),
@@ -263,7 +264,7 @@ class PlySource {
     while (true) {
       if (pos_ >= bytes_.size()) Truncated();
       std::size_t end = bytes_.find('\n', pos_);
-      if (end == std::string::npos) end = bytes_.size();
+      if (end == std::string_view::npos) end = bytes_.size();
       line_begin_ = pos_;
       line_end_ = end;
       if (line_end_ > line_begin_ && bytes_[line_end_ - 1] == '\r') --line_end_;
@@ -362,7 +363,7 @@ class PlySource {
     while (cursor_ < line_end_ && (bytes_[cursor_] == ' ' || bytes_[cursor_] == '\t')) ++cursor_;
   }
 
-  const std::string& bytes_;
+  std::string_view bytes_;
   std::size_t pos_;
   bool binary_;
   bool swap_;
@@ -542,6 +543,56 @@ void ReadVertices(const PlyElement& element,
   }
 }
 
+// The common case, fast: binary faces that are all triangles with the index list as their
+// only property, fixed 1 + 3 · index-size records decoded in parallel. Returns false, having
+// read nothing, for anything else and for a bad index (ReadFaces then reads the faces one by
+// one and names the bad one).
+bool ReadTriangleRecords(const PlyElement& element,
+                         std::size_t vertex_count,
+                         PlySource* source,
+                         SurfaceMesh* mesh) {
+  if (!source->binary() || element.properties.size() != 1) return false;
+  const PlyProperty& list = element.properties[0];
+  const std::size_t count_size = TypeSize(list.count_type);
+  const std::size_t index_size = TypeSize(list.type);
+  const std::size_t stride = count_size + 3 * index_size;
+  const std::size_t count = element.count;
+  if (count > source->Remaining() / stride) return false;
+  const char* base = source->Position();
+  const bool swap = source->swap();
+  if (count_size == 1) {  // uchar or char, as nearly every writer has it
+    for (std::size_t f = 0; f < count; ++f) {
+      if (base[f * stride] != 3) return false;
+    }
+  } else {
+    for (std::size_t f = 0; f < count; ++f) {
+      if (Decode(base + f * stride, list.count_type, swap) != 3.0) return false;
+    }
+  }
+  mesh->triangles.resize(count);
+  std::atomic<bool> bad_index = false;
+  tbb::parallel_for(tbb::blocked_range<std::size_t>(0, count, 8192),
+                    [&](const tbb::blocked_range<std::size_t>& range) {
+                      for (std::size_t f = range.begin(); f != range.end(); ++f) {
+                        const char* record = base + f * stride + count_size;
+                        for (int k = 0; k < 3; ++k) {
+                          const double index = Decode(record + k * index_size, list.type, swap);
+                          if (!(index >= 0.0 && index < static_cast<double>(vertex_count))) {
+                            bad_index = true;
+                            return;
+                          }
+                          mesh->triangles[f](k) = static_cast<int>(index);
+                        }
+                      }
+                    });
+  if (bad_index) {
+    mesh->triangles.clear();
+    return false;
+  }
+  source->SkipItems(count, stride);
+  return true;
+}
+
 void ReadFaces(const PlyElement& element,
                std::size_t vertex_count,
                PlySource* source,
@@ -562,6 +613,7 @@ void ReadFaces(const PlyElement& element,
   if (IsFloatType(element.properties[index_property].type)) {
     FRINGE_THROW(FormatError) << file << ": the vertex_indices list has a float type";
   }
+  if (ReadTriangleRecords(element, vertex_count, source, mesh)) return;
   const std::size_t min_size = source->binary() ? element.MinBinarySize() : 2;
   mesh->triangles.reserve(std::min<std::uint64_t>(
       element.count, (source->Remaining() + 1) / std::max<std::size_t>(min_size, 1)));
@@ -605,7 +657,7 @@ void ReadFaces(const PlyElement& element,
 
 }  // namespace
 
-SurfaceMesh ReadPlyMesh(const std::string& bytes,
+SurfaceMesh ReadPlyMesh(std::string_view bytes,
                         const std::filesystem::path& path,
                         const std::string& file) {
   const PlyHeader header = ParseHeader(bytes, file);
