@@ -324,6 +324,17 @@ class PlySource {
     return value;
   }
 
+  // The next value of `type` as a list length: an integer in [0, 2^32).
+  std::uint64_t ListLength(PlyType type) {
+    const double length = Value(type);
+    if (!(length >= 0.0 && length < 4294967296.0) || length != std::floor(length)) {
+      std::string why = "bad list length ";
+      AppendNumber(&why, length);
+      Bad(why);
+    }
+    return static_cast<std::uint64_t>(length);
+  }
+
   // Skips `count` values of `type`.
   void Skip(std::uint64_t count, PlyType type) {
     if (!binary_) {
@@ -528,9 +539,7 @@ void ReadVertices(const PlyElement& element,
     for (std::size_t p = 0; p < properties; ++p) {
       const PlyProperty& property = element.properties[p];
       if (property.is_list) {
-        const double length = source->Value(property.count_type);
-        if (!(length >= 0.0) || length != std::floor(length)) source->Bad("bad list length");
-        source->Skip(static_cast<std::uint64_t>(length), property.type);
+        source->Skip(source->ListLength(property.count_type), property.type);
       } else {
         const double value = source->Value(property.type);
         if (layout.slot_of_property[p] >= 0) values[layout.slot_of_property[p]] = value;
@@ -626,9 +635,7 @@ void ReadFaces(const PlyElement& element,
         source->Skip(1, property.type);
         continue;
       }
-      const double length = source->Value(property.count_type);
-      if (!(length >= 0.0) || length != std::floor(length)) source->Bad("bad list length");
-      const auto n = static_cast<std::uint64_t>(length);
+      const std::uint64_t n = source->ListLength(property.count_type);
       if (static_cast<int>(p) != index_property) {
         source->Skip(n, property.type);
         continue;
@@ -691,9 +698,7 @@ SurfaceMesh ReadPlyMesh(std::string_view bytes,
             source.Skip(1, property.type);
             continue;
           }
-          const double length = source.Value(property.count_type);
-          if (!(length >= 0.0) || length != std::floor(length)) source.Bad("bad list length");
-          source.Skip(static_cast<std::uint64_t>(length), property.type);
+          source.Skip(source.ListLength(property.count_type), property.type);
         }
         source.EndItem();
       }

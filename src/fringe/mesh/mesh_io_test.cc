@@ -595,6 +595,9 @@ TEST(MeshIoTest, BadAsciiPlyDataNamesTheLine) {
   EXPECT_ERROR(ReadSurfaceMesh(file),
                FormatError,
                file + ": line 15: face 1 of 2: 2 vertices (a face needs at least 3)");
+  WriteBytes(file, header + vertices + "2.5 0 1 2\n");
+  EXPECT_ERROR(
+      ReadSurfaceMesh(file), FormatError, file + ": line 14: face 0 of 2: bad list length 2.5");
   WriteBytes(file, header + vertices + "3 0 1 2\n");
   EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": truncated at face 1 of 2");
   WriteBytes(file, header + "0 0 0\n");
@@ -622,6 +625,12 @@ TEST(MeshIoTest, BadBinaryFaceIndexNamesTheFace) {
   EXPECT_ERROR(ReadSurfaceMesh(file),
                FormatError,
                file + ": face 0 of 1: vertex index 3 out of range (3 vertices)");
+  // A signed count type with a negative count.
+  const std::size_t list = ply.find("list uchar");
+  ply.replace(list, 10, "list  char");
+  ply[ply.size() - 13] = static_cast<char>(-1);
+  WriteBytes(file, ply);
+  EXPECT_ERROR(ReadSurfaceMesh(file), FormatError, file + ": face 0 of 1: bad list length -1");
 }
 
 TEST(MeshIoTest, BadObjLinesAreNamed) {
