@@ -39,7 +39,8 @@ std::map<std::string, std::string> ParseFlags(int argc, char** argv) {
   std::map<std::string, std::string> flags;
   for (int i = 1; i + 1 < argc; i += 2) {
     std::string key = argv[i];
-    if (key.rfind("--", 0) != 0) FRINGE_THROW(InvalidArgumentError) << "expected --flag, got " << key;
+    if (key.rfind("--", 0) != 0)
+      FRINGE_THROW(InvalidArgumentError) << "expected --flag, got " << key;
     flags[key.substr(2)] = argv[i + 1];
   }
   return flags;
@@ -97,7 +98,8 @@ int Main(int argc, char** argv) {
   };
   const fs::path output = flag("output", "");
   if (!flags.count("xyz") || output.empty()) {
-    FRINGE_THROW(InvalidArgumentError) << "usage: mesh_tool --xyz xyz.tiff --output DIR [--repeat N]";
+    FRINGE_THROW(InvalidArgumentError)
+        << "usage: mesh_tool --xyz xyz.tiff --output DIR [--repeat N]";
   }
   fs::create_directories(output);
   const int repeat = std::stoi(flag("repeat", "5"));
@@ -123,8 +125,8 @@ int Main(int argc, char** argv) {
   radius.method = OutlierMethod::kRadius;
   radius.radius_mm = std::stod(flag("radius-mm", "1"));
   radius.min_neighbours = std::stoi(flag("neighbours", "8"));
-  for (const auto& [name, options] :
-       {std::pair{std::string("statistical"), statistical}, std::pair{std::string("radius"), radius}}) {
+  for (const auto& [name, options] : {std::pair{std::string("statistical"), statistical},
+                                      std::pair{std::string("radius"), radius}}) {
     cv::Mat inlier;
     OutlierSummary summary;
     Print("organized-" + name,
@@ -132,7 +134,8 @@ int Main(int argc, char** argv) {
           {{"points", cloud.VertexCount()}, {"removed", summary.removed}});
     WriteMask(InCloudOrder(inlier, cloud), output / ("inliers_organized_" + name + ".u8"));
     std::vector<std::uint8_t> tree;
-    Print("kdtree-" + name, Time(std::max(1, repeat / 5), [&] { tree = FindInliers(cloud, options, &summary); }),
+    Print("kdtree-" + name,
+          Time(std::max(1, repeat / 5), [&] { tree = FindInliers(cloud, options, &summary); }),
           {{"points", cloud.VertexCount()}, {"removed", summary.removed}});
     WriteMask(tree, output / ("inliers_kdtree_" + name + ".u8"));
   }

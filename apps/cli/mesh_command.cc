@@ -14,10 +14,17 @@ namespace fringe::cli {
 namespace {
 
 constexpr MeshStepKind kStepKinds[] = {
-    MeshStepKind::kOutliers,   MeshStepKind::kTriangulate, MeshStepKind::kSmooth,
-    MeshStepKind::kDecimate,   MeshStepKind::kSubdivide,   MeshStepKind::kNormals,
-    MeshStepKind::kPoisson,    MeshStepKind::kComponents,  MeshStepKind::kFillHoles,
-    MeshStepKind::kTransform,  MeshStepKind::kSection,
+    MeshStepKind::kOutliers,
+    MeshStepKind::kTriangulate,
+    MeshStepKind::kSmooth,
+    MeshStepKind::kDecimate,
+    MeshStepKind::kSubdivide,
+    MeshStepKind::kNormals,
+    MeshStepKind::kPoisson,
+    MeshStepKind::kComponents,
+    MeshStepKind::kFillHoles,
+    MeshStepKind::kTransform,
+    MeshStepKind::kSection,
 };
 
 class MeshCommand : public Command {
@@ -32,20 +39,23 @@ class MeshCommand : public Command {
         "statistical:k=20,std=2 --smooth taubin:iterations=10 --decimate "
         "quadric:triangles=200000");
     sub_ = sub;
-    sub->add_option("input", job_.input,
+    sub->add_option("input",
+                    job_.input,
                     "an XYZ map (.tif/.tiff, from reconstruct --xyz-map), or a .ply/.obj/.stl "
                     "cloud or mesh")
         ->required()
         ->check(CLI::ExistingFile);
     sub->add_option("-o,--output", output_, "the result: .ply, .obj (+ .mtl and texture) or .stl")
         ->required();
-    sub->add_option("--texture", texture_,
+    sub->add_option("--texture",
+                    texture_,
                     "XYZ-map input: the camera image that colours the vertices and textures "
                     "the OBJ (the map's size). Example: --texture scan/img_020.png");
     sub->add_option("--report", report_, "also write a JSON report of every step");
     sub->add_flag("--ascii", ascii_, "ASCII PLY/STL instead of binary");
     sub->add_flag("--no-normals", no_normals_, "leave vertex normals out of the file");
-    sub->add_flag("--cloud", cloud_only_,
+    sub->add_flag("--cloud",
+                  cloud_only_,
                   "XYZ-map input: write the points without triangulating (unless a step needs "
                   "a mesh)");
     for (MeshStepKind kind : kStepKinds) {

@@ -71,7 +71,8 @@ class ReconstructCommand : public Command {
     CLI::App* sub = app.add_subcommand(name(), "scan.json in, metric point cloud out");
     sub->add_option("scan", scan_, "fringe-scan/1 manifest")->required()->check(CLI::ExistingFile);
     sub->add_option("-o,--output", cloud_, "PLY point cloud to write");
-    sub->add_option("--mesh", mesh_,
+    sub->add_option("--mesh",
+                    mesh_,
                     "also write a mesh of the point map (organized triangulation, texture and "
                     "normals): .ply, .obj or .stl; `fringe mesh` does more. Example: --mesh "
                     "scan.ply");
@@ -152,8 +153,9 @@ class ReconstructCommand : public Command {
     job_.xyz_map = xyz_map_;
     job_.mesh = mesh_;
     if (cloud_.empty() && mesh_.empty() && xyz_map_.empty()) {
-      throw InvalidArgumentError("reconstruct: nothing to write: give -o/--output (cloud), "
-                                 "--mesh or --xyz-map");
+      throw InvalidArgumentError(
+          "reconstruct: nothing to write: give -o/--output (cloud), "
+          "--mesh or --xyz-map");
     }
     job_.report = report_;
     job_.previews = previews_;

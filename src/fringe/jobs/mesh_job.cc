@@ -25,17 +25,17 @@ namespace fs = std::filesystem;
 namespace {
 
 constexpr NamedValue<MeshStepKind> kStepNames[] = {
-    {MeshStepKind::kOutliers, "outliers"},   {MeshStepKind::kTriangulate, "triangulate"},
-    {MeshStepKind::kSmooth, "smooth"},       {MeshStepKind::kDecimate, "decimate"},
-    {MeshStepKind::kSubdivide, "subdivide"}, {MeshStepKind::kNormals, "normals"},
-    {MeshStepKind::kPoisson, "poisson"},     {MeshStepKind::kComponents, "components"},
-    {MeshStepKind::kFillHoles, "fill-holes"}, {MeshStepKind::kTransform, "transform"},
+    {MeshStepKind::kOutliers, "outliers"},
+    {MeshStepKind::kTriangulate, "triangulate"},
+    {MeshStepKind::kSmooth, "smooth"},
+    {MeshStepKind::kDecimate, "decimate"},
+    {MeshStepKind::kSubdivide, "subdivide"},
+    {MeshStepKind::kNormals, "normals"},
+    {MeshStepKind::kPoisson, "poisson"},
+    {MeshStepKind::kComponents, "components"},
+    {MeshStepKind::kFillHoles, "fill-holes"},
+    {MeshStepKind::kTransform, "transform"},
     {MeshStepKind::kSection, "section"},
-};
-
-constexpr NamedValue<SubdivisionScheme> kSchemeNames[] = {
-    {SubdivisionScheme::kLoop, "loop"},
-    {SubdivisionScheme::kMidpoint, "midpoint"},
 };
 
 std::string StepLabel(MeshStepKind kind, const std::string& spec) {
@@ -290,8 +290,7 @@ nlohmann::json RunSmooth(Work* work, Params* p, const ProgressCallback& progress
 nlohmann::json RunDecimate(Work* work, Params* p) {
   if (!p->method().empty() && p->method() != "quadric") {
     FRINGE_THROW(InvalidArgumentError)
-        << p->label() << ": unknown decimation method \"" << p->method()
-        << "\" (expected quadric)";
+        << p->label() << ": unknown decimation method \"" << p->method() << "\" (expected quadric)";
   }
   DecimateOptions options;
   const long before = static_cast<long>(work->mesh.TriangleCount());
@@ -308,7 +307,7 @@ nlohmann::json RunDecimate(Work* work, Params* p) {
   }
   if (options.target_triangles == 0 && options.max_error == 0.0) {
     FRINGE_THROW(InvalidArgumentError)
-        << p->label() << ": give triangles=<count>, ratio=<fraction> or error=<mm²>";
+        << p->label() << ": give triangles=<count>, ratio=<fraction> or error=<mm⁴>";
   }
   work->mesh = DecimateMesh(work->mesh, options);
   return {{"target_triangles", options.target_triangles},
@@ -345,7 +344,8 @@ nlohmann::json RunPoisson(Work* work, Params* p) {
   }
   // Points without a normal (lone pixels of an organized map) cannot orient the surface.
   std::vector<std::uint8_t> oriented(points.VertexCount());
-  for (std::size_t v = 0; v < oriented.size(); ++v) oriented[v] = points.normals[v].squaredNorm() > 0.5f;
+  for (std::size_t v = 0; v < oriented.size(); ++v)
+    oriented[v] = points.normals[v].squaredNorm() > 0.5f;
   points = SelectVertices(points, oriented);
   const PoissonResult result = ReconstructPoisson(points, options);
   work->mesh = result.mesh;
@@ -411,7 +411,8 @@ nlohmann::json RunSection(const Work& work, Params* p, const fs::path& prefix) {
     for (std::size_t i = 1; i < line.points.size(); ++i) {
       length += (line.points[i] - line.points[i - 1]).norm();
     }
-    if (line.closed && line.points.size() > 1) length += (line.points.front() - line.points.back()).norm();
+    if (line.closed && line.points.size() > 1)
+      length += (line.points.front() - line.points.back()).norm();
   }
   return {{"polylines", polylines.size()},
           {"closed", closed},
@@ -426,11 +427,11 @@ cv::Mat ReadTexture(const fs::path& path, cv::Size size) {
   if (image.empty()) FRINGE_THROW(FormatError) << path.string() << ": not a readable image";
   if (image.size() != size) {
     FRINGE_THROW(FormatError) << path.string() << ": the texture is " << image.cols << "x"
-                              << image.rows << ", the XYZ map " << size.width << "x"
-                              << size.height;
+                              << image.rows << ", the XYZ map " << size.width << "x" << size.height;
   }
   if (image.channels() == 4) cv::cvtColor(image, image, cv::COLOR_BGRA2BGR);
-  if (image.depth() == CV_16U) image.convertTo(image, CV_8U, 1.0 / 257.0);  // explicit: colours are 8-bit
+  if (image.depth() == CV_16U)
+    image.convertTo(image, CV_8U, 1.0 / 257.0);  // explicit: colours are 8-bit
   if (image.depth() != CV_8U) {
     FRINGE_THROW(FormatError) << path.string() << ": texture must be 8- or 16-bit";
   }
@@ -533,11 +534,11 @@ SurfaceMesh RunMeshSteps(OrganizedMap map,
     Params p(step.kind, step.spec, ParseStepSpec(step.kind, step.spec));
     const auto start = std::chrono::steady_clock::now();
     nlohmann::json details;
-    const bool wants_organized =
-        step.kind == MeshStepKind::kOutliers || step.kind == MeshStepKind::kPoisson ||
-        step.kind == MeshStepKind::kTriangulate ||
-        (step.kind == MeshStepKind::kSmooth && !p.method().empty() &&
-         IsDepthMapMethod(ParseSmoothMethod(p.method())));
+    const bool wants_organized = step.kind == MeshStepKind::kOutliers ||
+                                 step.kind == MeshStepKind::kPoisson ||
+                                 step.kind == MeshStepKind::kTriangulate ||
+                                 (step.kind == MeshStepKind::kSmooth && !p.method().empty() &&
+                                  IsDepthMapMethod(ParseSmoothMethod(p.method())));
     if (!wants_organized) NeedMesh(&work, &reports);
     switch (step.kind) {
       case MeshStepKind::kOutliers:
@@ -545,8 +546,8 @@ SurfaceMesh RunMeshSteps(OrganizedMap map,
         break;
       case MeshStepKind::kTriangulate: {
         if (!p.method().empty() && p.method() != "organized") {
-          FRINGE_THROW(InvalidArgumentError) << label << ": unknown triangulation \""
-                                             << p.method() << "\" (expected organized)";
+          FRINGE_THROW(InvalidArgumentError)
+              << label << ": unknown triangulation \"" << p.method() << "\" (expected organized)";
         }
         const OrganizedTriangulationOptions options = TriangulationOptions(&p, work.view);
         p.Finish();
@@ -569,11 +570,11 @@ SurfaceMesh RunMeshSteps(OrganizedMap map,
       case MeshStepKind::kSubdivide: {
         NeedTriangles(work, p);
         const SubdivisionScheme scheme =
-            ParseName(kSchemeNames, p.method().empty() ? "loop" : p.method(), "subdivision scheme");
+            ParseSubdivisionScheme(p.method().empty() ? "loop" : p.method());
         const int iterations = p.Int("iterations", 1);
         p.Finish();
         work.mesh = SubdivideMesh(work.mesh, scheme, iterations);
-        details = {{"scheme", NameOf(kSchemeNames, scheme)}, {"iterations", iterations}};
+        details = {{"scheme", ToString(scheme)}, {"iterations", iterations}};
         break;
       }
       case MeshStepKind::kNormals: {
@@ -629,7 +630,8 @@ SurfaceMesh RunMeshSteps(OrganizedMap map,
         TransformMesh(&work.mesh, pose, scale);
         details = {{"matrix", {}}, {"scale", scale}};
         const Eigen::Matrix4d m = pose.matrix();
-        for (int r = 0; r < 4; ++r) details["matrix"].push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+        for (int r = 0; r < 4; ++r)
+          details["matrix"].push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
         break;
       }
       case MeshStepKind::kSection: {
@@ -640,8 +642,9 @@ SurfaceMesh RunMeshSteps(OrganizedMap map,
         break;
       }
     }
-    const std::size_t vertices = work.organized ? static_cast<std::size_t>(cv::countNonZero(UsablePixels(work.map)))
-                                                : work.mesh.VertexCount();
+    const std::size_t vertices =
+        work.organized ? static_cast<std::size_t>(cv::countNonZero(UsablePixels(work.map)))
+                       : work.mesh.VertexCount();
     reports.push_back({{"step", MeshStepName(step.kind)},
                        {"spec", step.spec},
                        {"details", details},
@@ -672,8 +675,9 @@ nlohmann::json RunMeshJob(const MeshJob& job, const ProgressCallback& progress) 
   if (job.output.empty()) FRINGE_THROW(InvalidArgumentError) << "mesh: no output file given";
   const MeshFileFormat output_format = MeshFileFormatFromPath(job.output);
   std::string extension = job.input.extension().string();
-  std::transform(extension.begin(), extension.end(), extension.begin(),
-                 [](unsigned char c) { return static_cast<char>(std::tolower(c)); });
+  std::transform(extension.begin(), extension.end(), extension.begin(), [](unsigned char c) {
+    return static_cast<char>(std::tolower(c));
+  });
   OrganizedMap map;
   SurfaceMesh mesh;
   nlohmann::json input = {{"file", job.input.string()}};
@@ -690,8 +694,8 @@ nlohmann::json RunMeshJob(const MeshJob& job, const ProgressCallback& progress) 
     }
   } else {
     if (!job.texture.empty()) {
-      FRINGE_THROW(InvalidArgumentError) << "--texture applies to an XYZ-map input, not "
-                                         << job.input.string();
+      FRINGE_THROW(InvalidArgumentError)
+          << "--texture applies to an XYZ-map input, not " << job.input.string();
     }
     mesh = ReadSurfaceMesh(job.input);
     input["kind"] = mesh.HasTriangles() ? "mesh" : "cloud";
@@ -753,8 +757,9 @@ std::string MeshStepHelp(MeshStepKind kind) {
              "susan:radius=,t=MM,sigma_px=; all take iterations=N. Example: --smooth "
              "taubin:iterations=10";
     case MeshStepKind::kDecimate:
-      return "quadric edge-collapse decimation: quadric:triangles=N | ratio=F | error=MM2 "
-             "[,boundary_weight=1]. Example: --decimate quadric:triangles=200000";
+      return "quadric edge-collapse decimation: quadric:triangles=N | ratio=F | error=MM4 "
+             "(Open3D's area-weighted quadric error) [,boundary_weight=1]. Example: --decimate "
+             "quadric:triangles=200000";
     case MeshStepKind::kSubdivide:
       return "subdivide: loop | midpoint, iterations=1 (each ×4 triangles). Example: "
              "--subdivide loop:iterations=1";

@@ -564,7 +564,11 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
     write.ascii = job.ply_format == PlyFormat::kAscii;
     write.normals = job.normals;
     mesh_report = WriteScanMesh(OrganizedMap{xyz, valid, texture8, normals, cv::Mat()},
-                                job.mesh_steps, view, job.mesh, write, progress);
+                                job.mesh_steps,
+                                view,
+                                job.mesh,
+                                write,
+                                progress);
   }
   if (!job.xyz_map.empty()) {
     io_internal::CreateParentFolder(job.xyz_map);

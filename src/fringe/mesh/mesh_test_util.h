@@ -15,7 +15,8 @@ namespace fringe::mesh_test {
 /// The camera ray of pixel (c, r): ((c − cx)/f, (r − cy)/f, 1).
 inline Eigen::Vector3f Ray(int c, int r, int width, int height, float focal_px) {
   return {(static_cast<float>(c) - 0.5f * (width - 1)) / focal_px,
-          (static_cast<float>(r) - 0.5f * (height - 1)) / focal_px, 1.0f};
+          (static_cast<float>(r) - 0.5f * (height - 1)) / focal_px,
+          1.0f};
 }
 
 /// Map of the surface z = depth(x_ray, y_ray) seen along each ray: depth gives the z of the
@@ -32,8 +33,8 @@ inline OrganizedMap MapOf(int width,
       const Eigen::Vector3f ray = Ray(c, r, width, height, focal_px);
       const float z = depth_of_ray(ray.x(), ray.y());
       const Eigen::Vector3f p = z * ray;
-      map.xyz.at<cv::Vec3f>(r, c) = std::isfinite(z) ? cv::Vec3f(p.x(), p.y(), p.z())
-                                                      : cv::Vec3f(NAN, NAN, NAN);
+      map.xyz.at<cv::Vec3f>(r, c) =
+          std::isfinite(z) ? cv::Vec3f(p.x(), p.y(), p.z()) : cv::Vec3f(NAN, NAN, NAN);
       map.valid.at<std::uint8_t>(r, c) = std::isfinite(z);
     }
   }

@@ -21,10 +21,10 @@ namespace {
 // viewpoint.
 enum CellKind : std::uint8_t {
   kNoCell = 0,
-  kMissing0 = 1,  // one triangle (1, 2, 3)
-  kMissing1 = 2,  // one triangle (0, 2, 3)
-  kMissing2 = 3,  // one triangle (0, 3, 1)
-  kMissing3 = 4,  // one triangle (0, 2, 1)
+  kMissing0 = 1,    // one triangle (1, 2, 3)
+  kMissing1 = 2,    // one triangle (0, 2, 3)
+  kMissing2 = 3,    // one triangle (0, 3, 1)
+  kMissing3 = 4,    // one triangle (0, 2, 1)
   kDiagonal03 = 5,  // (0, 2, 3) and (0, 3, 1)
   kDiagonal12 = 6,  // (0, 2, 1) and (1, 2, 3)
 };
@@ -92,14 +92,20 @@ cv::Mat EightBitTexture(const cv::Mat& texture) {
 
 void CheckOrganizedMap(const OrganizedMap& map, std::string_view what) {
   if (!(!map.xyz.empty())) FRINGE_THROW(InvalidArgumentError) << what << ": empty XYZ map";
-  if (!(map.xyz.type() == CV_32FC3)) FRINGE_THROW(InvalidArgumentError) << what << ": the XYZ map must be 3-channel float32 (CV_32FC3), got type " << map.xyz.type();
+  if (!(map.xyz.type() == CV_32FC3))
+    FRINGE_THROW(InvalidArgumentError)
+        << what << ": the XYZ map must be 3-channel float32 (CV_32FC3), got type "
+        << map.xyz.type();
   const cv::Size size = map.xyz.size();
   const auto check = [&](const cv::Mat& m, const char* name, std::initializer_list<int> types) {
     if (m.empty()) return;
-    if (!(m.size() == size)) FRINGE_THROW(InvalidArgumentError) << what << ": the " << name << " map is " << m.cols << "x"
-                                   << m.rows << ", the XYZ map " << size.width << "x"
-                                   << size.height;
-    if (!(std::find(types.begin(), types.end(), m.type()) != types.end())) FRINGE_THROW(InvalidArgumentError) << what << ": the " << name << " map has OpenCV type " << m.type();
+    if (!(m.size() == size))
+      FRINGE_THROW(InvalidArgumentError)
+          << what << ": the " << name << " map is " << m.cols << "x" << m.rows << ", the XYZ map "
+          << size.width << "x" << size.height;
+    if (!(std::find(types.begin(), types.end(), m.type()) != types.end()))
+      FRINGE_THROW(InvalidArgumentError)
+          << what << ": the " << name << " map has OpenCV type " << m.type();
   };
   check(map.valid, "validity", {CV_8UC1});
   check(map.texture, "texture", {CV_8UC1, CV_8UC3, CV_32FC1});
@@ -149,7 +155,8 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
   const auto start = std::chrono::steady_clock::now();
   CheckOrganizedMap(map, "organized triangulation");
   std::string why;
-  if (!(options.IsValid(&why))) FRINGE_THROW(InvalidArgumentError) << "organized triangulation: " << why;
+  if (!(options.IsValid(&why)))
+    FRINGE_THROW(InvalidArgumentError) << "organized triangulation: " << why;
 
   const int rows = map.xyz.rows;
   const int cols = map.xyz.cols;
@@ -166,87 +173,90 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
   std::vector<Cell> cells(static_cast<std::size_t>(cell_rows) * cell_cols);
   std::atomic<long> candidates{0}, rejected_edge{0}, rejected_obliquity{0}, rejected_jump{0},
       facing{0}, kept_total{0};
-  tbb::parallel_for(tbb::blocked_range<int>(0, cell_rows, 8), [&](const tbb::blocked_range<int>& range) {
-    long n_candidates = 0, n_edge = 0, n_oblique = 0, n_jump = 0, n_facing = 0, n_kept = 0;
-    for (int r = range.begin(); r != range.end(); ++r) {
-      const auto* p_top = map.xyz.ptr<cv::Vec3f>(r);
-      const auto* p_bottom = map.xyz.ptr<cv::Vec3f>(r + 1);
-      const auto* u_top = usable.ptr<std::uint8_t>(r);
-      const auto* u_bottom = usable.ptr<std::uint8_t>(r + 1);
-      Cell* cell_row = cells.data() + static_cast<std::size_t>(r) * cell_cols;
-      for (int c = 0; c < cell_cols; ++c) {
-        const std::array<bool, 4> ok = {u_top[c] != 0, u_top[c + 1] != 0, u_bottom[c] != 0,
-                                        u_bottom[c + 1] != 0};
-        const int count = ok[0] + ok[1] + ok[2] + ok[3];
-        if (count < 3) continue;
-        const std::array<Eigen::Vector3f, 4> p = {
-            Eigen::Vector3f(p_top[c][0], p_top[c][1], p_top[c][2]),
-            Eigen::Vector3f(p_top[c + 1][0], p_top[c + 1][1], p_top[c + 1][2]),
-            Eigen::Vector3f(p_bottom[c][0], p_bottom[c][1], p_bottom[c][2]),
-            Eigen::Vector3f(p_bottom[c + 1][0], p_bottom[c + 1][1], p_bottom[c + 1][2])};
-        Cell& cell = cell_row[c];
-        if (count == 3) {
-          cell.kind = static_cast<std::uint8_t>(
-              kMissing0 + (!ok[0] ? 0 : !ok[1] ? 1 : !ok[2] ? 2 : 3));
-        } else {
-          cell.kind = (p[0] - p[3]).squaredNorm() <= (p[1] - p[2]).squaredNorm() ? kDiagonal03
-                                                                               : kDiagonal12;
-        }
-        // The cell's footprint: the smallest spacing across the ray of its grid edges.
-        float footprint2 = std::numeric_limits<float>::infinity();
-        static constexpr std::array<std::array<int, 2>, 4> kGridEdges = {
-            {{0, 1}, {2, 3}, {0, 2}, {1, 3}}};
-        for (const auto& e : kGridEdges) {
-          if (!ok[e[0]] || !ok[e[1]]) continue;
-          const Eigen::Vector3f d = p[e[1]] - p[e[0]];
-          const Eigen::Vector3f ray = view.RayTo(0.5f * (p[e[0]] + p[e[1]]));
-          footprint2 = std::min(footprint2, (d - d.dot(ray) * ray).squaredNorm());
-        }
-        const float max_edge2 = static_cast<float>(max_edge2_factor) * footprint2;
-        for (int t = 0; t < 2; ++t) {
-          std::array<int, 3> k;
-          if (!CellTriangle(cell.kind, t, &k)) continue;
-          ++n_candidates;
-          const Eigen::Vector3f& a = p[k[0]];
-          const Eigen::Vector3f& b = p[k[1]];
-          const Eigen::Vector3f& q = p[k[2]];
-          if ((b - a).squaredNorm() > max_edge2 || (q - b).squaredNorm() > max_edge2 ||
-              (a - q).squaredNorm() > max_edge2) {
-            ++n_edge;
-            continue;
-          }
-          const Eigen::Vector3f normal = (b - a).cross(q - a);
-          const Eigen::Vector3f centroid = (a + b + q) / 3.0f;
-          const Eigen::Vector3f ray = view.RayTo(centroid);
-          const float along = normal.dot(ray);
-          if (test_obliquity && std::abs(along) < min_cos * normal.norm()) {
-            ++n_oblique;
-            continue;
-          }
-          if (max_jump > 0.0f) {
-            const Eigen::Vector3f origin =
-                view.direction.squaredNorm() > 0.0f ? Eigen::Vector3f::Zero() : view.viewpoint;
-            const float da = (a - origin).dot(ray);
-            const float db = (b - origin).dot(ray);
-            const float dq = (q - origin).dot(ray);
-            if (std::max({da, db, dq}) - std::min({da, db, dq}) > max_jump) {
-              ++n_jump;
-              continue;
+  tbb::parallel_for(
+      tbb::blocked_range<int>(0, cell_rows, 8), [&](const tbb::blocked_range<int>& range) {
+        long n_candidates = 0, n_edge = 0, n_oblique = 0, n_jump = 0, n_facing = 0, n_kept = 0;
+        for (int r = range.begin(); r != range.end(); ++r) {
+          const auto* p_top = map.xyz.ptr<cv::Vec3f>(r);
+          const auto* p_bottom = map.xyz.ptr<cv::Vec3f>(r + 1);
+          const auto* u_top = usable.ptr<std::uint8_t>(r);
+          const auto* u_bottom = usable.ptr<std::uint8_t>(r + 1);
+          Cell* cell_row = cells.data() + static_cast<std::size_t>(r) * cell_cols;
+          for (int c = 0; c < cell_cols; ++c) {
+            const std::array<bool, 4> ok = {
+                u_top[c] != 0, u_top[c + 1] != 0, u_bottom[c] != 0, u_bottom[c + 1] != 0};
+            const int count = ok[0] + ok[1] + ok[2] + ok[3];
+            if (count < 3) continue;
+            const std::array<Eigen::Vector3f, 4> p = {
+                Eigen::Vector3f(p_top[c][0], p_top[c][1], p_top[c][2]),
+                Eigen::Vector3f(p_top[c + 1][0], p_top[c + 1][1], p_top[c + 1][2]),
+                Eigen::Vector3f(p_bottom[c][0], p_bottom[c][1], p_bottom[c][2]),
+                Eigen::Vector3f(p_bottom[c + 1][0], p_bottom[c + 1][1], p_bottom[c + 1][2])};
+            Cell& cell = cell_row[c];
+            if (count == 3) {
+              cell.kind = static_cast<std::uint8_t>(kMissing0 + (!ok[0]   ? 0
+                                                                 : !ok[1] ? 1
+                                                                 : !ok[2] ? 2
+                                                                          : 3));
+            } else {
+              cell.kind = (p[0] - p[3]).squaredNorm() <= (p[1] - p[2]).squaredNorm() ? kDiagonal03
+                                                                                     : kDiagonal12;
+            }
+            // The cell's footprint: the smallest spacing across the ray of its grid edges.
+            float footprint2 = std::numeric_limits<float>::infinity();
+            static constexpr std::array<std::array<int, 2>, 4> kGridEdges = {
+                {{0, 1}, {2, 3}, {0, 2}, {1, 3}}};
+            for (const auto& e : kGridEdges) {
+              if (!ok[e[0]] || !ok[e[1]]) continue;
+              const Eigen::Vector3f d = p[e[1]] - p[e[0]];
+              const Eigen::Vector3f ray = view.RayTo(0.5f * (p[e[0]] + p[e[1]]));
+              footprint2 = std::min(footprint2, (d - d.dot(ray) * ray).squaredNorm());
+            }
+            const float max_edge2 = static_cast<float>(max_edge2_factor) * footprint2;
+            for (int t = 0; t < 2; ++t) {
+              std::array<int, 3> k;
+              if (!CellTriangle(cell.kind, t, &k)) continue;
+              ++n_candidates;
+              const Eigen::Vector3f& a = p[k[0]];
+              const Eigen::Vector3f& b = p[k[1]];
+              const Eigen::Vector3f& q = p[k[2]];
+              if ((b - a).squaredNorm() > max_edge2 || (q - b).squaredNorm() > max_edge2 ||
+                  (a - q).squaredNorm() > max_edge2) {
+                ++n_edge;
+                continue;
+              }
+              const Eigen::Vector3f normal = (b - a).cross(q - a);
+              const Eigen::Vector3f centroid = (a + b + q) / 3.0f;
+              const Eigen::Vector3f ray = view.RayTo(centroid);
+              const float along = normal.dot(ray);
+              if (test_obliquity && std::abs(along) < min_cos * normal.norm()) {
+                ++n_oblique;
+                continue;
+              }
+              if (max_jump > 0.0f) {
+                const Eigen::Vector3f origin =
+                    view.direction.squaredNorm() > 0.0f ? Eigen::Vector3f::Zero() : view.viewpoint;
+                const float da = (a - origin).dot(ray);
+                const float db = (b - origin).dot(ray);
+                const float dq = (q - origin).dot(ray);
+                if (std::max({da, db, dq}) - std::min({da, db, dq}) > max_jump) {
+                  ++n_jump;
+                  continue;
+                }
+              }
+              cell.keep |= static_cast<std::uint8_t>(1 << t);
+              ++n_kept;
+              n_facing += along < 0.0f;
             }
           }
-          cell.keep |= static_cast<std::uint8_t>(1 << t);
-          ++n_kept;
-          n_facing += along < 0.0f;
         }
-      }
-    }
-    candidates += n_candidates;
-    rejected_edge += n_edge;
-    rejected_obliquity += n_oblique;
-    rejected_jump += n_jump;
-    facing += n_facing;
-    kept_total += n_kept;
-  });
+        candidates += n_candidates;
+        rejected_edge += n_edge;
+        rejected_obliquity += n_oblique;
+        rejected_jump += n_jump;
+        facing += n_facing;
+        kept_total += n_kept;
+      });
   // Pixel-space winding faces the viewpoint for most triangles, or it is flipped for all.
   const bool flip = 2 * facing.load() < kept_total.load();
 

@@ -4,9 +4,8 @@
 
 #include "fringe/mesh/surface_mesh.h"
 
-#include <opencv2/core.hpp>
-
 #include <Eigen/Core>
+#include <opencv2/core.hpp>
 
 #include <limits>
 #include <string>
@@ -39,8 +38,8 @@ struct ViewModel {
   Eigen::Vector3f direction = Eigen::Vector3f::Zero();
   /// Unit viewing ray towards `point`.
   Eigen::Vector3f RayTo(const Eigen::Vector3f& point) const {
-    const Eigen::Vector3f ray =
-        direction.squaredNorm() > 0.0f ? Eigen::Vector3f(direction) : Eigen::Vector3f(point - viewpoint);
+    const Eigen::Vector3f ray = direction.squaredNorm() > 0.0f ? Eigen::Vector3f(direction)
+                                                               : Eigen::Vector3f(point - viewpoint);
     return ray.normalized();
   }
 };

@@ -31,8 +31,8 @@ TEST(OrganizedTriangulationTest, FullPlaneGivesTwoTrianglesPerCellFacingTheCamer
     ASSERT_LT(faces[t].dot(mesh.vertices[mesh.triangles[t](0)]), 0.0f) << t;
   }
   ASSERT_EQ(mesh.normals.size(), mesh.VertexCount());
-  const Eigen::Vector3f truth(static_cast<float>(std::sin(0.3)), 0.0f,
-                              -static_cast<float>(std::cos(0.3)));
+  const Eigen::Vector3f truth(
+      static_cast<float>(std::sin(0.3)), 0.0f, -static_cast<float>(std::cos(0.3)));
   for (const Eigen::Vector3f& n : mesh.normals) ASSERT_GT(n.dot(truth), 0.99999f);
   // An open sheet: one boundary loop around the image.
   EXPECT_EQ(SummarizeTopology(mesh).boundary_loops, 1);
@@ -56,7 +56,8 @@ TEST(OrganizedTriangulationTest, HolesStayHolesAndCarryPixelsTextureQuality) {
   EXPECT_EQ(mesh.VertexCount(), static_cast<std::size_t>(kW * kH - 60));
   // Cells touching a missing pixel lose both triangles; the cells at the hole's corners keep
   // one (three usable pixels): (6+1)·(10+1) cells touch the hole, 4 of them by a corner.
-  EXPECT_EQ(mesh.TriangleCount(), static_cast<std::size_t>(2 * (kW - 1) * (kH - 1) - 2 * 7 * 11 + 4));
+  EXPECT_EQ(mesh.TriangleCount(),
+            static_cast<std::size_t>(2 * (kW - 1) * (kH - 1) - 2 * 7 * 11 + 4));
   EXPECT_EQ(SummarizeTopology(mesh).boundary_loops, 2);
   for (std::size_t v = 0; v < mesh.VertexCount(); ++v) {
     const Eigen::Vector2i px = mesh.pixels[v];
@@ -71,9 +72,8 @@ TEST(OrganizedTriangulationTest, HolesStayHolesAndCarryPixelsTextureQuality) {
 TEST(OrganizedTriangulationTest, DepthJumpIsNotBridged) {
   // Two planes 20 mm apart, the step between columns 31 and 32: the 47 cells on the step are
   // cut by the edge test (an edge of ~20 mm against a footprint of ~0.4 mm).
-  const OrganizedMap map = MapOf(kW, kH, kFocal, [](float x, float) {
-    return x < 0.0f ? 300.0f : 320.0f;
-  });
+  const OrganizedMap map =
+      MapOf(kW, kH, kFocal, [](float x, float) { return x < 0.0f ? 300.0f : 320.0f; });
   OrganizedTriangulationSummary summary;
   const SurfaceMesh mesh = TriangulateOrganizedMap(map, {}, &summary);
   EXPECT_EQ(summary.rejected_edge, 2 * (kH - 1));
@@ -99,13 +99,13 @@ TEST(OrganizedTriangulationTest, ObliquityThresholdSeparatesGrazingFromSteepSurf
   OrganizedTriangulationSummary summary;
   // A plane tilted 70° from facing the camera: every ray meets it at 70° ± the half field of
   // view (2.3°), below 80°: all kept.
-  TriangulateOrganizedMap(MapOf(kW, kH, kFocal, TiltedPlane(300.0f, 70.0 * M_PI / 180.0)), options,
-                          &summary);
+  TriangulateOrganizedMap(
+      MapOf(kW, kH, kFocal, TiltedPlane(300.0f, 70.0 * M_PI / 180.0)), options, &summary);
   EXPECT_EQ(summary.rejected_obliquity, 0);
   EXPECT_EQ(summary.triangles, 2 * (kW - 1) * (kH - 1));
   // Tilted 85°: 85° ± 2.3° > 80° everywhere: none kept.
-  TriangulateOrganizedMap(MapOf(kW, kH, kFocal, TiltedPlane(300.0f, 85.0 * M_PI / 180.0)), options,
-                          &summary);
+  TriangulateOrganizedMap(
+      MapOf(kW, kH, kFocal, TiltedPlane(300.0f, 85.0 * M_PI / 180.0)), options, &summary);
   EXPECT_EQ(summary.triangles, 0);
   EXPECT_EQ(summary.rejected_obliquity, 2 * (kW - 1) * (kH - 1));
 }
@@ -129,8 +129,9 @@ TEST(OrganizedTriangulationTest, ParallelViewAndMirroredImagesStillFaceTheViewer
 
 TEST(OrganizedTriangulationTest, BadInputNamesTheProblem) {
   OrganizedMap map;
-  EXPECT_THAT([&] { TriangulateOrganizedMap(map); },
-              ::testing::ThrowsMessage<InvalidArgumentError>("organized triangulation: empty XYZ map"));
+  EXPECT_THAT(
+      [&] { TriangulateOrganizedMap(map); },
+      ::testing::ThrowsMessage<InvalidArgumentError>("organized triangulation: empty XYZ map"));
   map.xyz = cv::Mat(4, 4, CV_32FC1, cv::Scalar(1));
   EXPECT_THAT(
       [&] { TriangulateOrganizedMap(map); },
@@ -150,8 +151,8 @@ TEST(OrganizedTriangulationTest, BadInputNamesTheProblem) {
   options = {};
   options.max_edge_footprints = 1.0;
   EXPECT_THAT([&] { TriangulateOrganizedMap(map, options); },
-              ::testing::ThrowsMessage<InvalidArgumentError>(::testing::HasSubstr(
-                  "max_edge_footprints must be > 1")));
+              ::testing::ThrowsMessage<InvalidArgumentError>(
+                  ::testing::HasSubstr("max_edge_footprints must be > 1")));
   // All pixels invalid: an empty mesh, no throw.
   map.xyz.setTo(cv::Scalar(NAN, NAN, NAN));
   EXPECT_EQ(TriangulateOrganizedMap(map).VertexCount(), 0u);

@@ -41,7 +41,8 @@ double MedianPixelSpacing(const cv::Mat& xyz, const cv::Mat& usable) {
     const auto* p = xyz.ptr<cv::Vec3f>(r);
     const auto* u = usable.ptr<std::uint8_t>(r);
     for (int c = 0; c + 1 < xyz.cols; c += 2) {
-      if (u[c] != 0 && u[c + 1] != 0) spacing.push_back(static_cast<float>(cv::norm(p[c + 1] - p[c])));
+      if (u[c] != 0 && u[c + 1] != 0)
+        spacing.push_back(static_cast<float>(cv::norm(p[c + 1] - p[c])));
     }
   }
   if (spacing.empty()) return 0.0;
@@ -115,8 +116,8 @@ std::vector<std::uint8_t> FindInliers(const SurfaceMesh& cloud,
   const std::size_t n = cloud.vertices.size();
   std::vector<std::uint8_t> inlier(n, 0);
   if (options.method == OutlierMethod::kRange) {
-    tbb::parallel_for(std::size_t{0}, n,
-                      [&](std::size_t v) { inlier[v] = InRange(cloud.vertices[v], options); });
+    tbb::parallel_for(
+        std::size_t{0}, n, [&](std::size_t v) { inlier[v] = InRange(cloud.vertices[v], options); });
   } else {
     const open3d::geometry::PointCloud points = mesh_internal::ToOpen3DCloud(cloud);
     const auto kept =
@@ -129,7 +130,8 @@ std::vector<std::uint8_t> FindInliers(const SurfaceMesh& cloud,
   }
   if (summary != nullptr) {
     summary->tested = static_cast<long>(n);
-    summary->removed = static_cast<long>(n) - static_cast<long>(std::count(inlier.begin(), inlier.end(), 1));
+    summary->removed =
+        static_cast<long>(n) - static_cast<long>(std::count(inlier.begin(), inlier.end(), 1));
     summary->threshold_mm = std::nan("");
     summary->time_ms = MillisecondsSince(start);
   }
@@ -170,52 +172,54 @@ cv::Mat FindOrganizedInliers(const OrganizedMap& map,
     const float radius2 = static_cast<float>(options.radius_mm * options.radius_mm);
     const int others = options.k - 1;  // the point itself is one of its k nearest
     cv::Mat mean_distance(rows, cols, CV_32FC1, cv::Scalar(0));
-    tbb::parallel_for(tbb::blocked_range<int>(0, rows, 4), [&](const tbb::blocked_range<int>& range) {
-      std::array<float, (2 * kMaxWindowPx + 1) * (2 * kMaxWindowPx + 1)> d2;
-      for (int r = range.begin(); r != range.end(); ++r) {
-        const auto* p = map.xyz.ptr<cv::Vec3f>(r);
-        const auto* u = usable.ptr<std::uint8_t>(r);
-        auto* mean = mean_distance.ptr<float>(r);
-        auto* out = inlier.ptr<std::uint8_t>(r);
-        const int r0 = std::max(r - w, 0);
-        const int r1 = std::min(r + w, rows - 1);
-        for (int c = 0; c < cols; ++c) {
-          if (u[c] == 0) continue;
-          const cv::Vec3f centre = p[c];
-          const int c0 = std::max(c - w, 0);
-          const int c1 = std::min(c + w, cols - 1);
-          int count = 0;
-          int within = 0;
-          for (int rr = r0; rr <= r1; ++rr) {
-            const auto* q = map.xyz.ptr<cv::Vec3f>(rr);
-            const auto* uq = usable.ptr<std::uint8_t>(rr);
-            for (int cc = c0; cc <= c1; ++cc) {
-              if (uq[cc] == 0 || (rr == r && cc == c)) continue;
-              const cv::Vec3f d = q[cc] - centre;
-              const float dist2 = d.dot(d);
-              d2[static_cast<std::size_t>(count++)] = dist2;
-              within += dist2 <= radius2;
+    tbb::parallel_for(
+        tbb::blocked_range<int>(0, rows, 4), [&](const tbb::blocked_range<int>& range) {
+          std::array<float, (2 * kMaxWindowPx + 1) * (2 * kMaxWindowPx + 1)> d2;
+          for (int r = range.begin(); r != range.end(); ++r) {
+            const auto* p = map.xyz.ptr<cv::Vec3f>(r);
+            const auto* u = usable.ptr<std::uint8_t>(r);
+            auto* mean = mean_distance.ptr<float>(r);
+            auto* out = inlier.ptr<std::uint8_t>(r);
+            const int r0 = std::max(r - w, 0);
+            const int r1 = std::min(r + w, rows - 1);
+            for (int c = 0; c < cols; ++c) {
+              if (u[c] == 0) continue;
+              const cv::Vec3f centre = p[c];
+              const int c0 = std::max(c - w, 0);
+              const int c1 = std::min(c + w, cols - 1);
+              int count = 0;
+              int within = 0;
+              for (int rr = r0; rr <= r1; ++rr) {
+                const auto* q = map.xyz.ptr<cv::Vec3f>(rr);
+                const auto* uq = usable.ptr<std::uint8_t>(rr);
+                for (int cc = c0; cc <= c1; ++cc) {
+                  if (uq[cc] == 0 || (rr == r && cc == c)) continue;
+                  const cv::Vec3f d = q[cc] - centre;
+                  const float dist2 = d.dot(d);
+                  d2[static_cast<std::size_t>(count++)] = dist2;
+                  within += dist2 <= radius2;
+                }
+              }
+              if (!statistical) {
+                out[c] = within >= options.min_neighbours;
+                continue;
+              }
+              if (count == 0) continue;  // no neighbour at all: mean 0, removed as Open3D does
+              const int take = std::min(others, count);
+              std::nth_element(d2.begin(), d2.begin() + (take - 1), d2.begin() + count);
+              float sum = 0.0f;
+              for (int i = 0; i < take; ++i) sum += std::sqrt(d2[static_cast<std::size_t>(i)]);
+              mean[c] = sum / static_cast<float>(take + 1);
             }
           }
-          if (!statistical) {
-            out[c] = within >= options.min_neighbours;
-            continue;
-          }
-          if (count == 0) continue;  // no neighbour at all: mean 0, removed as Open3D does
-          const int take = std::min(others, count);
-          std::nth_element(d2.begin(), d2.begin() + (take - 1), d2.begin() + count);
-          float sum = 0.0f;
-          for (int i = 0; i < take; ++i) sum += std::sqrt(d2[static_cast<std::size_t>(i)]);
-          mean[c] = sum / static_cast<float>(take + 1);
-        }
-      }
-    });
+        });
     if (statistical) {
       struct Moments {
         double n = 0, sum = 0, sum2 = 0;
       };
       const Moments m = tbb::parallel_reduce(
-          tbb::blocked_range<int>(0, rows), Moments{},
+          tbb::blocked_range<int>(0, rows),
+          Moments{},
           [&](const tbb::blocked_range<int>& range, Moments acc) {
             for (int r = range.begin(); r != range.end(); ++r) {
               const auto* mean = mean_distance.ptr<float>(r);

@@ -24,7 +24,8 @@ enum class OutlierMethod {
   kRadius,       ///< fewer than min_neighbours other points within radius_mm.
 };
 std::string_view OutlierMethodName(OutlierMethod method);  ///< "range", "statistical", "radius"
-/// Throws InvalidArgumentError `unknown outlier method "x" (expected one of range, statistical, radius)`.
+/// Throws InvalidArgumentError `unknown outlier method "x" (expected one of range, statistical,
+/// radius)`.
 OutlierMethod ParseOutlierMethod(std::string_view name);
 
 struct OutlierOptions {

@@ -164,8 +164,9 @@ TEST(OutlierTest, BadOptionsAndInputsNameTheProblem) {
   const SurfaceMesh cloud = Line({0, 1, 2});
   OutlierOptions options;
   options.k = 1;
-  EXPECT_THAT([&] { FindInliers(cloud, options); },
-              ThrowsMessage<InvalidArgumentError>("outlier removal: statistical: k must be >= 2, got 1"));
+  EXPECT_THAT(
+      [&] { FindInliers(cloud, options); },
+      ThrowsMessage<InvalidArgumentError>("outlier removal: statistical: k must be >= 2, got 1"));
   options = {};
   options.method = OutlierMethod::kRadius;
   EXPECT_THAT([&] { FindInliers(cloud, options); },
@@ -173,9 +174,9 @@ TEST(OutlierTest, BadOptionsAndInputsNameTheProblem) {
                   "outlier removal: radius: radius_mm must be > 0, got 0.000000"));
   options = {};
   options.window_px = 9;
-  EXPECT_THAT([&] { FindInliers(cloud, options); },
-              ThrowsMessage<InvalidArgumentError>(
-                  "outlier removal: window_px must be in [0, 8], got 9"));
+  EXPECT_THAT(
+      [&] { FindInliers(cloud, options); },
+      ThrowsMessage<InvalidArgumentError>("outlier removal: window_px must be in [0, 8], got 9"));
   EXPECT_THAT([&] { FindInliers(SurfaceMesh{}, OutlierOptions{}); },
               ThrowsMessage<InvalidArgumentError>("outlier removal: no vertices"));
   SurfaceMesh nan_cloud = Line({0, NAN});

@@ -145,6 +145,21 @@ SmoothSummary SmoothDepthMap(cv::Mat* xyz,
             }
             out[c] = MedianOf(window.data(), count);
           } else {  // SUSAN: centre excluded; an isolated pixel takes its neighbours' median
+            // The depth similarity is measured against the local slope, not against zc alone:
+            // on a tilted surface the neighbours differ by the slope times their offset, which
+            // would otherwise dwarf t and leave only the neighbour nearest in depth (an
+            // offset of up to a slope step). The slope is the minmod of the one-sided
+            // differences, so it stays flat at a step and the step stays sharp.
+            const auto minmod = [&](float below, float above) {
+              const float a = above - zc, b = zc - below;
+              if (!std::isfinite(a) || !std::isfinite(b) || a * b <= 0.0f) return 0.0f;
+              return std::abs(a) < std::abs(b) ? a : b;
+            };
+            const float gx =
+                c > 0 && c + 1 < cols ? minmod(centre_row[c - 1], centre_row[c + 1]) : 0.0f;
+            const float gy = r > 0 && r + 1 < rows
+                                 ? minmod(z.ptr<float>(r - 1)[c], z.ptr<float>(r + 1)[c])
+                                 : 0.0f;
             double sum = 0.0, weights = 0.0;
             int count = 0;
             for (int y = y0; y <= y1; ++y) {
@@ -152,11 +167,13 @@ SmoothSummary SmoothDepthMap(cv::Mat* xyz,
               const float* w_row = spatial.data() + (y - r + radius) * side + radius;
               for (int x = x0; x <= x1; ++x) {
                 if (!std::isfinite(row[x]) || (y == r && x == c)) continue;
-                const float dz = row[x] - zc;
+                const float level = row[x] - gx * static_cast<float>(x - c) -
+                                    gy * static_cast<float>(y - r);  // on the centre's plane
+                const double dz = level - zc;
                 const double w = w_row[x - c] * std::exp(-dz * dz * inv_t2);
-                sum += w * row[x];
+                sum += w * level;
                 weights += w;
-                window[count++] = row[x];
+                window[count++] = level;
               }
             }
             if (weights > 0.0) {
