@@ -18,6 +18,9 @@ if(FRINGE_BUILD_TESTS)
   add_test(NAME cli/cli_test
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_test.sh $<TARGET_FILE:fringe>)
   set_tests_properties(cli/cli_test PROPERTIES TIMEOUT 600)
+  add_test(NAME cli/cli_mesh_test
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_mesh_test.sh $<TARGET_FILE:fringe>)
+  set_tests_properties(cli/cli_mesh_test PROPERTIES TIMEOUT 600)
   # The real capture: skipped (exit 77) when it is missing, see cli_real_capture_test.sh.
   add_test(NAME cli/cli_test/real-capture
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_real_capture_test.sh

@@ -52,15 +52,16 @@ sys.exit(0 if steps==['outliers','triangulate','smooth','decimate'] and r['outpu
 check "open3d reads stl" o3d_mesh "$work/tooth.stl" 15000 20000
 
 # Textured OBJ (texture from the flat capture), ASCII PLY with a section, Poisson from a cloud.
-flat=$(ls "$work"/sim/capture_*.png | tail -n 1)
+flat="$work/sim/img_013.png"  # the last image: the full-white flat (--flats)
 check "textured obj" "$fringe" -q mesh "$work/xyz.tiff" --texture "$flat" -o "$work/tex/scan.obj" \
   --smooth depth-median:radius=1 --components min_triangles=100
 check "obj files" test -f "$work/tex/scan.mtl" -a -f "$work/tex/scan.png"
 check "open3d reads obj" "$py" -c "
 import sys, numpy as np, open3d as o3d
 m=o3d.io.read_triangle_mesh('$work/tex/scan.obj')
-print('obj', len(m.triangles), 'uvs', len(m.triangle_uvs), 'textures', len(m.textures))
-sys.exit(0 if len(m.triangles)>50000 and len(m.triangle_uvs)==3*len(m.triangles) and m.has_textures() else 1)"
+images=[t for t in m.textures if not t.is_empty()]  # Open3D adds an empty one for material -1
+print('obj', len(m.triangles), 'uvs', len(m.triangle_uvs), 'texture images', len(images))
+sys.exit(0 if len(m.triangles)>50000 and len(m.triangle_uvs)==3*len(m.triangles) and len(images)==1 else 1)"
 check "section" "$fringe" -q mesh "$work/scan.ply" -o "$work/sec.ply" --ascii --section y=0
 check "section files" test -s "$work/sec_section_1.csv" -a -s "$work/sec_section_1.svg"
 check "ascii ply" bash -c "head -c 100 \"$work/sec.ply\" | grep -q 'format ascii 1.0'"

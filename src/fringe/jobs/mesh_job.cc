@@ -673,7 +673,7 @@ SurfaceMesh RunMeshSteps(OrganizedMap map,
 nlohmann::json RunMeshJob(const MeshJob& job, const ProgressCallback& progress) {
   const auto start = std::chrono::steady_clock::now();
   if (job.output.empty()) FRINGE_THROW(InvalidArgumentError) << "mesh: no output file given";
-  const MeshFileFormat output_format = MeshFileFormatFromPath(job.output);
+  MeshFileFormatFromPath(job.output);  // an unknown extension fails before the work
   std::string extension = job.input.extension().string();
   std::transform(extension.begin(), extension.end(), extension.begin(), [](unsigned char c) {
     return static_cast<char>(std::tolower(c));
