@@ -9,8 +9,10 @@ endforeach()
 # Our side of bench/unwrap_peers.py (spatial unwrapping against scikit-image and OpenCV).
 add_executable(unwrap_tool unwrap_tool.cc)
 target_link_libraries(unwrap_tool PRIVATE fringe::unwrap fringe::phase fringe::sim)
-# Our side of bench/mesh_peers.py (mesh kernels against Open3D's Python).
+# Mesh kernels on a virtual scan, and our side of bench/mesh_peers.py (against Open3D's Python).
 if(TARGET fringe::mesh)
+  fringe_add_benchmark(mesh_benchmark mesh_benchmark.cc fringe::mesh fringe::pipeline fringe::sim
+                       fringe::pattern)
   add_executable(mesh_tool mesh_tool.cc)
   target_link_libraries(mesh_tool PRIVATE fringe::mesh fringe::io nlohmann_json::nlohmann_json)
 endif()

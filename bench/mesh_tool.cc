@@ -109,10 +109,13 @@ int Main(int argc, char** argv) {
   const SurfaceMesh cloud = OrganizedMapToCloud(map);
   WriteSurfaceMesh(cloud, output / "cloud.ply");
 
+  // (Each Time() runs before its Print's counts are read: the arguments of one call are not
+  // sequenced, so the timing is a statement of its own.)
   SurfaceMesh mesh;
   OrganizedTriangulationSummary tri;
+  const Timing triangulation = Time(repeat, [&] { mesh = TriangulateOrganizedMap(map, {}, &tri); });
   Print("organized-triangulation",
-        Time(repeat, [&] { mesh = TriangulateOrganizedMap(map, {}, &tri); }),
+        triangulation,
         {{"points", cloud.VertexCount()},
          {"pixels", map.xyz.total()},
          {"triangles", mesh.TriangleCount()}});
@@ -129,8 +132,10 @@ int Main(int argc, char** argv) {
                                       std::pair{std::string("radius"), radius}}) {
     cv::Mat inlier;
     OutlierSummary summary;
+    const Timing organized =
+        Time(repeat, [&] { inlier = FindOrganizedInliers(map, options, &summary); });
     Print("organized-" + name,
-          Time(repeat, [&] { inlier = FindOrganizedInliers(map, options, &summary); }),
+          organized,
           {{"points", cloud.VertexCount()}, {"removed", summary.removed}});
     WriteMask(InCloudOrder(inlier, cloud), output / ("inliers_organized_" + name + ".u8"));
     std::vector<std::uint8_t> tree;
@@ -144,12 +149,13 @@ int Main(int argc, char** argv) {
   taubin.method = SmoothMethod::kTaubin;
   taubin.iterations = 10;
   SurfaceMesh smoothed;
+  // The copy of the input is part of each run (both sides start from the unsmoothed mesh).
+  const Timing smoothing = Time(repeat, [&] {
+    smoothed = mesh;
+    SmoothMesh(&smoothed, taubin);
+  });
   Print("taubin-10",
-        Time(repeat,
-             [&] {
-               smoothed = mesh;
-               SmoothMesh(&smoothed, taubin);
-             }),
+        smoothing,
         {{"vertices", mesh.VertexCount()}, {"triangles", mesh.TriangleCount()}});
   WriteSurfaceMesh(smoothed, output / "taubin.ply");
   return 0;

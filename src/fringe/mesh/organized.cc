@@ -10,6 +10,7 @@
 #include <atomic>
 #include <chrono>
 #include <cmath>
+#include <memory>
 #include <numeric>
 
 namespace fringe {
@@ -31,7 +32,8 @@ enum CellKind : std::uint8_t {
 
 struct Cell {
   std::uint8_t kind = kNoCell;
-  std::uint8_t keep = 0;  // bit t: triangle t of the cell is kept
+  std::uint8_t keep = 0;     // bit t: triangle t of the cell is kept
+  std::uint8_t corners = 0;  // bit i: corner i is a vertex of a kept triangle
 };
 
 // The corners of triangle t (0 or 1) of a cell kind; returns false when it has no such one.
@@ -47,15 +49,6 @@ bool CellTriangle(std::uint8_t kind, int t, std::array<int, 3>* corners) {
   }};
   *corners = kTable[kind][t];
   return (*corners)[0] >= 0;
-}
-
-bool CellUsesCorner(const Cell& cell, int corner) {
-  for (int t = 0; t < 2; ++t) {
-    std::array<int, 3> corners;
-    if ((cell.keep >> t & 1) == 0 || !CellTriangle(cell.kind, t, &corners)) continue;
-    if (corners[0] == corner || corners[1] == corner || corners[2] == corner) return true;
-  }
-  return false;
 }
 
 int KeptTriangles(const Cell& cell) { return (cell.keep & 1) + (cell.keep >> 1 & 1); }
@@ -114,7 +107,14 @@ void CheckOrganizedMap(const OrganizedMap& map, std::string_view what) {
 }
 
 cv::Mat UsablePixels(const OrganizedMap& map) {
-  cv::Mat usable(map.xyz.size(), CV_8UC1);
+  cv::Mat usable;
+  UsablePixels(map, &usable);
+  return usable;
+}
+
+void UsablePixels(const OrganizedMap& map, cv::Mat* out) {
+  out->create(map.xyz.size(), CV_8UC1);
+  cv::Mat& usable = *out;
   tbb::parallel_for(0, map.xyz.rows, [&](int r) {
     const auto* p = map.xyz.ptr<cv::Vec3f>(r);
     const std::uint8_t* v = map.valid.empty() ? nullptr : map.valid.ptr<std::uint8_t>(r);
@@ -124,7 +124,6 @@ cv::Mat UsablePixels(const OrganizedMap& map) {
                std::isfinite(p[c][2]);
     }
   });
-  return usable;
 }
 
 bool OrganizedTriangulationOptions::IsValid(std::string* why) const {
@@ -149,9 +148,35 @@ bool OrganizedTriangulationOptions::IsValid(std::string* why) const {
   return true;
 }
 
+struct OrganizedTriangulationWorkspace::Buffers {
+  std::vector<Cell> cells;
+  cv::Mat usable;
+  cv::Mat index;
+  std::vector<long> row_vertices;
+  std::vector<long> row_triangles;
+};
+
+OrganizedTriangulationWorkspace::OrganizedTriangulationWorkspace()
+    : buffers_(std::make_unique<Buffers>()) {}
+OrganizedTriangulationWorkspace::~OrganizedTriangulationWorkspace() = default;
+
 SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
                                     const OrganizedTriangulationOptions& options,
                                     OrganizedTriangulationSummary* summary) {
+  SurfaceMesh mesh;
+  OrganizedTriangulationWorkspace workspace;
+  TriangulateOrganizedMap(map, options, &mesh, &workspace, summary);
+  return mesh;
+}
+
+void TriangulateOrganizedMap(const OrganizedMap& map,
+                             const OrganizedTriangulationOptions& options,
+                             SurfaceMesh* mesh_out,
+                             OrganizedTriangulationWorkspace* workspace,
+                             OrganizedTriangulationSummary* summary) {
+  FRINGE_CHECK(mesh_out != nullptr && workspace != nullptr) << "TriangulateOrganizedMap: outputs";
+  OrganizedTriangulationWorkspace::Buffers& buffers = *workspace->buffers_;
+  SurfaceMesh& mesh = *mesh_out;
   const auto start = std::chrono::steady_clock::now();
   CheckOrganizedMap(map, "organized triangulation");
   std::string why;
@@ -160,17 +185,23 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
 
   const int rows = map.xyz.rows;
   const int cols = map.xyz.cols;
-  const cv::Mat usable = UsablePixels(map);
+  UsablePixels(map, &buffers.usable);
+  const cv::Mat& usable = buffers.usable;
   const double max_edge2_factor = options.max_edge_footprints * options.max_edge_footprints;
-  const float min_cos = static_cast<float>(std::cos(options.max_obliquity_deg * M_PI / 180.0));
+  const double cos_max = std::cos(options.max_obliquity_deg * M_PI / 180.0);
+  const float min_cos2 = static_cast<float>(cos_max * cos_max);
   const bool test_obliquity = options.max_obliquity_deg < 90.0;
   const float max_jump = static_cast<float>(options.max_depth_jump_mm);
-  const ViewModel view = options.view;
+  const bool parallel = options.view.direction.squaredNorm() > 0.0f;
+  const Eigen::Vector3f view_direction = options.view.direction;
+  const Eigen::Vector3f viewpoint = options.view.viewpoint;
 
   // Pass 1: classify and test every cell (row r covers pixel rows r and r+1).
   const int cell_rows = std::max(rows - 1, 0);
   const int cell_cols = std::max(cols - 1, 0);
-  std::vector<Cell> cells(static_cast<std::size_t>(cell_rows) * cell_cols);
+  std::vector<Cell>& cells = buffers.cells;
+  cells.assign(static_cast<std::size_t>(cell_rows) * cell_cols, Cell{});
+  const bool gather_normals = options.normals && map.normals.empty();
   std::atomic<long> candidates{0}, rejected_edge{0}, rejected_obliquity{0}, rejected_jump{0},
       facing{0}, kept_total{0};
   tbb::parallel_for(
@@ -202,15 +233,21 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
               cell.kind = (p[0] - p[3]).squaredNorm() <= (p[1] - p[2]).squaredNorm() ? kDiagonal03
                                                                                      : kDiagonal12;
             }
-            // The cell's footprint: the smallest spacing across the ray of its grid edges.
+            // The cell's footprint: the smallest spacing across the ray of its grid edges,
+            // |d|² − (d·r)²/|r|², with r the (unnormalised) ray to one usable corner for all
+            // four (the rays of a cell's pixels are a pixel angle apart: negligible here).
+            const int first = ok[0] ? 0 : 1;
+            const Eigen::Vector3f cell_ray =
+                parallel ? view_direction : Eigen::Vector3f(p[first] - viewpoint);
+            const float inv_ray2 = 1.0f / cell_ray.squaredNorm();
             float footprint2 = std::numeric_limits<float>::infinity();
             static constexpr std::array<std::array<int, 2>, 4> kGridEdges = {
                 {{0, 1}, {2, 3}, {0, 2}, {1, 3}}};
             for (const auto& e : kGridEdges) {
               if (!ok[e[0]] || !ok[e[1]]) continue;
               const Eigen::Vector3f d = p[e[1]] - p[e[0]];
-              const Eigen::Vector3f ray = view.RayTo(0.5f * (p[e[0]] + p[e[1]]));
-              footprint2 = std::min(footprint2, (d - d.dot(ray) * ray).squaredNorm());
+              const float along = d.dot(cell_ray);
+              footprint2 = std::min(footprint2, d.squaredNorm() - along * along * inv_ray2);
             }
             const float max_edge2 = static_cast<float>(max_edge2_factor) * footprint2;
             for (int t = 0; t < 2; ++t) {
@@ -226,25 +263,26 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
                 continue;
               }
               const Eigen::Vector3f normal = (b - a).cross(q - a);
-              const Eigen::Vector3f centroid = (a + b + q) / 3.0f;
-              const Eigen::Vector3f ray = view.RayTo(centroid);
+              // cos² of the angle to the cell's ray, without roots.
+              const Eigen::Vector3f& ray = cell_ray;
               const float along = normal.dot(ray);
-              if (test_obliquity && std::abs(along) < min_cos * normal.norm()) {
+              if (test_obliquity && along * along * inv_ray2 < min_cos2 * normal.squaredNorm()) {
                 ++n_oblique;
                 continue;
               }
               if (max_jump > 0.0f) {
-                const Eigen::Vector3f origin =
-                    view.direction.squaredNorm() > 0.0f ? Eigen::Vector3f::Zero() : view.viewpoint;
-                const float da = (a - origin).dot(ray);
-                const float db = (b - origin).dot(ray);
-                const float dq = (q - origin).dot(ray);
+                const Eigen::Vector3f unit = ray.normalized();
+                const Eigen::Vector3f origin = parallel ? Eigen::Vector3f::Zero() : viewpoint;
+                const float da = (a - origin).dot(unit);
+                const float db = (b - origin).dot(unit);
+                const float dq = (q - origin).dot(unit);
                 if (std::max({da, db, dq}) - std::min({da, db, dq}) > max_jump) {
                   ++n_jump;
                   continue;
                 }
               }
               cell.keep |= static_cast<std::uint8_t>(1 << t);
+              cell.corners |= static_cast<std::uint8_t>(1 << k[0] | 1 << k[1] | 1 << k[2]);
               ++n_kept;
               n_facing += along < 0.0f;
             }
@@ -261,9 +299,13 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
   const bool flip = 2 * facing.load() < kept_total.load();
 
   // Pass 2: which pixels become vertices, counted per row.
-  cv::Mat index(rows, cols, CV_32SC1, cv::Scalar(-1));
-  std::vector<long> row_vertices(static_cast<std::size_t>(rows) + 1, 0);
-  std::vector<long> row_triangles(static_cast<std::size_t>(cell_rows) + 1, 0);
+  buffers.index.create(rows, cols, CV_32SC1);
+  buffers.index.setTo(cv::Scalar(-1));
+  cv::Mat& index = buffers.index;
+  std::vector<long>& row_vertices = buffers.row_vertices;
+  std::vector<long>& row_triangles = buffers.row_triangles;
+  row_vertices.assign(static_cast<std::size_t>(rows) + 1, 0);
+  row_triangles.assign(static_cast<std::size_t>(cell_rows) + 1, 0);
   const auto cell_at = [&](int r, int c) -> const Cell& {
     return cells[static_cast<std::size_t>(r) * cell_cols + c];
   };
@@ -274,10 +316,10 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
     for (int c = 0; c < cols; ++c) {
       if (u[c] == 0) continue;
       bool used = options.keep_isolated_vertices;
-      if (!used && r > 0 && c > 0) used = CellUsesCorner(cell_at(r - 1, c - 1), 3);
-      if (!used && r > 0 && c < cell_cols) used = CellUsesCorner(cell_at(r - 1, c), 2);
-      if (!used && r < cell_rows && c > 0) used = CellUsesCorner(cell_at(r, c - 1), 1);
-      if (!used && r < cell_rows && c < cell_cols) used = CellUsesCorner(cell_at(r, c), 0);
+      if (!used && r > 0 && c > 0) used = (cell_at(r - 1, c - 1).corners >> 3 & 1) != 0;
+      if (!used && r > 0 && c < cell_cols) used = (cell_at(r - 1, c).corners >> 2 & 1) != 0;
+      if (!used && r < cell_rows && c > 0) used = (cell_at(r, c - 1).corners >> 1 & 1) != 0;
+      if (!used && r < cell_rows && c < cell_cols) used = (cell_at(r, c).corners & 1) != 0;
       if (used) {
         idx[c] = 0;  // marked; numbered in pass 3
         ++count;
@@ -294,13 +336,18 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
   std::partial_sum(row_triangles.begin(), row_triangles.end(), row_triangles.begin());
 
   // Pass 3: vertices and their attributes.
-  SurfaceMesh mesh;
   const std::size_t n = static_cast<std::size_t>(row_vertices.back());
   const bool has_texture = !map.texture.empty();
   const bool has_quality = !map.quality.empty();
   const bool has_map_normals = options.normals && !map.normals.empty();
+  // resize keeps the capacity of a reused mesh: no new pages for a stream of frames.
   mesh.vertices.resize(n);
   mesh.pixels.resize(n);
+  mesh.colors.clear();
+  mesh.uvs.clear();
+  mesh.quality.clear();
+  mesh.normals.clear();
+  mesh.texture.release();
   if (has_texture) {
     mesh.colors.resize(n);
     mesh.uvs.resize(n);
@@ -333,26 +380,51 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
     }
   });
 
-  // Pass 4: triangles.
+  // Pass 4: triangles, and (when the mesh makes its own normals) each triangle's
+  // (b − a) × (c − a) added to its corners: area-weighted vertex normals as
+  // ComputeVertexNormals gives. Cell row r touches pixel rows r and r + 1 only, so the even
+  // cell rows run in parallel, then the odd ones: no two threads add to one vertex.
   mesh.triangles.resize(static_cast<std::size_t>(row_triangles.back()));
-  tbb::parallel_for(0, cell_rows, [&](int r) {
-    const int* top = index.ptr<int>(r);
-    const int* bottom = index.ptr<int>(r + 1);
-    std::size_t next = static_cast<std::size_t>(row_triangles[static_cast<std::size_t>(r)]);
-    for (int c = 0; c < cell_cols; ++c) {
-      const Cell& cell = cell_at(r, c);
-      if (cell.keep == 0) continue;
-      const std::array<int, 4> corner = {top[c], top[c + 1], bottom[c], bottom[c + 1]};
-      for (int t = 0; t < 2; ++t) {
-        std::array<int, 3> k;
-        if ((cell.keep >> t & 1) == 0 || !CellTriangle(cell.kind, t, &k)) continue;
-        mesh.triangles[next++] = flip ? Eigen::Vector3i(corner[k[0]], corner[k[2]], corner[k[1]])
-                                      : Eigen::Vector3i(corner[k[0]], corner[k[1]], corner[k[2]]);
+  const bool own_normals = gather_normals && row_triangles.back() > 0;
+  if (own_normals) mesh.normals.assign(n, Eigen::Vector3f::Zero());
+  for (int parity = 0; parity < 2; ++parity) {
+    tbb::parallel_for(0, (cell_rows - parity + 1) / 2, [&](int half) {
+      const int r = 2 * half + parity;
+      const int* top = index.ptr<int>(r);
+      const int* bottom = index.ptr<int>(r + 1);
+      std::size_t next = static_cast<std::size_t>(row_triangles[static_cast<std::size_t>(r)]);
+      for (int c = 0; c < cell_cols; ++c) {
+        const Cell& cell = cell_at(r, c);
+        if (cell.keep == 0) continue;
+        const std::array<int, 4> corner = {top[c], top[c + 1], bottom[c], bottom[c + 1]};
+        for (int t = 0; t < 2; ++t) {
+          std::array<int, 3> k;
+          if ((cell.keep >> t & 1) == 0 || !CellTriangle(cell.kind, t, &k)) continue;
+          const Eigen::Vector3i tri(corner[k[0]], corner[k[1]], corner[k[2]]);
+          mesh.triangles[next++] = flip ? Eigen::Vector3i(tri(0), tri(2), tri(1)) : tri;
+          if (!own_normals) continue;
+          const Eigen::Vector3f& a = mesh.vertices[static_cast<std::size_t>(tri(0))];
+          const Eigen::Vector3f normal =
+              (mesh.vertices[static_cast<std::size_t>(tri(1))] - a)
+                  .cross(mesh.vertices[static_cast<std::size_t>(tri(2))] - a);
+          for (int i = 0; i < 3; ++i) mesh.normals[static_cast<std::size_t>(tri(i))] += normal;
+        }
       }
-    }
-  });
-  if (options.normals && mesh.HasTriangles() && (!has_map_normals || !normals_finite)) {
-    ComputeVertexNormals(&mesh);
+    });
+  }
+  if (options.normals && mesh.HasTriangles() && has_map_normals && !normals_finite) {
+    ComputeVertexNormals(&mesh);  // the map's normals have holes: all from the triangles
+  } else if (own_normals) {
+    const float sign = flip ? -1.0f : 1.0f;
+    tbb::parallel_for(tbb::blocked_range<std::size_t>(0, n, 8192),
+                      [&](const tbb::blocked_range<std::size_t>& range) {
+                        for (std::size_t v = range.begin(); v != range.end(); ++v) {
+                          const float length = mesh.normals[v].norm();
+                          mesh.normals[v] = length > 0.0f
+                                                ? Eigen::Vector3f(sign * mesh.normals[v] / length)
+                                                : Eigen::Vector3f::Zero();
+                        }
+                      });
   }
 
   if (summary != nullptr) {
@@ -365,7 +437,6 @@ SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
     summary->time_ms =
         std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start).count();
   }
-  return mesh;
 }
 
 SurfaceMesh OrganizedMapToCloud(const OrganizedMap& map) {

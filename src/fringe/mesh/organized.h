@@ -8,6 +8,7 @@
 #include <opencv2/core.hpp>
 
 #include <limits>
+#include <memory>
 #include <string>
 #include <string_view>
 
@@ -28,6 +29,8 @@ void CheckOrganizedMap(const OrganizedMap& map, std::string_view what);
 
 /// The usable pixels: valid (or, with no mask, all) and with a finite xyz. H×W CV_8UC1 0/1.
 cv::Mat UsablePixels(const OrganizedMap& map);
+/// The same into a caller-owned image (reallocated only when its size or type differs).
+void UsablePixels(const OrganizedMap& map, cv::Mat* usable);
 
 /// Where the camera looks from, in the map's frame: the triangle tests measure angles to the
 /// viewing ray. A perspective camera in its own frame is the default (rays from the origin).
@@ -89,6 +92,33 @@ struct OrganizedTriangulationSummary {
 SurfaceMesh TriangulateOrganizedMap(const OrganizedMap& map,
                                     const OrganizedTriangulationOptions& options = {},
                                     OrganizedTriangulationSummary* summary = nullptr);
+
+/// Scratch buffers of TriangulateOrganizedMap, kept between calls (one per thread).
+class OrganizedTriangulationWorkspace {
+ public:
+  OrganizedTriangulationWorkspace();
+  ~OrganizedTriangulationWorkspace();
+  OrganizedTriangulationWorkspace(const OrganizedTriangulationWorkspace&) = delete;
+  OrganizedTriangulationWorkspace& operator=(const OrganizedTriangulationWorkspace&) = delete;
+
+ private:
+  friend void TriangulateOrganizedMap(const OrganizedMap&,
+                                      const OrganizedTriangulationOptions&,
+                                      SurfaceMesh*,
+                                      OrganizedTriangulationWorkspace*,
+                                      OrganizedTriangulationSummary*);
+  struct Buffers;
+  std::unique_ptr<Buffers> buffers_;
+};
+
+/// The streaming form: writes into `mesh` (its vectors keep their capacity, so a stream of
+/// frames of one camera allocates nothing after the first) with the workspace's scratch.
+/// Same result as the form above.
+void TriangulateOrganizedMap(const OrganizedMap& map,
+                             const OrganizedTriangulationOptions& options,
+                             SurfaceMesh* mesh,
+                             OrganizedTriangulationWorkspace* workspace,
+                             OrganizedTriangulationSummary* summary = nullptr);
 
 /// The usable pixels as a point cloud with the same attributes (no triangles); normals are the
 /// map's, or those of the default triangulation ((0, 0, 0) for a pixel in no triangle).
