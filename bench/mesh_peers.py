@@ -15,7 +15,7 @@ Python on the same files:
 "same" is the fraction of points on which our kept/removed decision equals Open3D's.
 
   /usr/bin/python3 bench/mesh_peers.py [--build build] [--scene demo] [--repeat 5]
-      [--k 8] [--std 1] [--radius-mm 0.5] [--neighbours 2] [--json out.json]
+      [--k 4] [--std 1] [--radius-mm 0.5] [--neighbours 2] [--json out.json]
 """
 
 import argparse
@@ -47,7 +47,7 @@ def main():
     ap.add_argument("--scene", default="demo")
     ap.add_argument("--repeat", type=int, default=5)
     ap.add_argument("--peer-repeat", type=int, default=3, help="runs of the slow Open3D calls")
-    ap.add_argument("--k", type=int, default=8)
+    ap.add_argument("--k", type=int, default=4)
     ap.add_argument("--std", type=float, default=1.0)
     ap.add_argument("--radius-mm", type=float, default=0.5)
     ap.add_argument("--neighbours", type=int, default=2)

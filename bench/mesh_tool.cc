@@ -119,11 +119,22 @@ int Main(int argc, char** argv) {
         {{"points", cloud.VertexCount()},
          {"pixels", map.xyz.total()},
          {"triangles", mesh.TriangleCount()}});
+  // The streaming form (the mesh and its scratch reused frame after frame, as a live view
+  // does): no fresh pages to fault in.
+  {
+    SurfaceMesh reused;
+    OrganizedTriangulationWorkspace workspace;
+    const Timing streaming =
+        Time(repeat, [&] { TriangulateOrganizedMap(map, {}, &reused, &workspace, &tri); });
+    Print("organized-triangulation-reused", streaming, {{"triangles", reused.TriangleCount()}});
+  }
+
   WriteSurfaceMesh(mesh, output / "mesh.ply");
 
   OutlierOptions statistical;
   statistical.k = std::stoi(flag("k", "20"));
   statistical.std_ratio = std::stod(flag("std", "2"));
+  statistical.window_px = std::stoi(flag("window", "0"));
   OutlierOptions radius;
   radius.method = OutlierMethod::kRadius;
   radius.radius_mm = std::stod(flag("radius-mm", "1"));
@@ -139,9 +150,10 @@ int Main(int argc, char** argv) {
           {{"points", cloud.VertexCount()}, {"removed", summary.removed}});
     WriteMask(InCloudOrder(inlier, cloud), output / ("inliers_organized_" + name + ".u8"));
     std::vector<std::uint8_t> tree;
-    Print("kdtree-" + name,
-          Time(std::max(1, repeat / 5), [&] { tree = FindInliers(cloud, options, &summary); }),
-          {{"points", cloud.VertexCount()}, {"removed", summary.removed}});
+    const Timing kdtree =
+        Time(std::max(1, repeat / 5), [&] { tree = FindInliers(cloud, options, &summary); });
+    Print(
+        "kdtree-" + name, kdtree, {{"points", cloud.VertexCount()}, {"removed", summary.removed}});
     WriteMask(tree, output / ("inliers_kdtree_" + name + ".u8"));
   }
 

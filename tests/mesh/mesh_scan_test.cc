@@ -330,10 +330,11 @@ TEST(StepEdgeTest, EdgePreservingSmoothersKeepTheStepWithinTwoPixels) {
 // Outliers injected into virtual scans (each moved along its ray by 2..20 mm, as a wrong
 // fringe order would) of the demo scene (sphere on a plane, ball bar, 330–400 mm) and the
 // face (560 mm), at the documented settings (docs/mesh.md): recall >= 99 % and false removal
-// <= 0.1 %, on the pixel windows (and on the k-d tree, but for the statistical false removal).
-//  - statistical (Open3D's test, k = 8): the threshold mean + std_ratio·σ is inflated by the
+// <= 0.1 %, on the pixel windows and on the k-d tree alike.
+//  - statistical (Open3D's test, k = 4): the threshold mean + std_ratio·σ is inflated by the
 //    outliers themselves (σ² ≈ σ²_true + f·d²_out), so std_ratio must follow the outlier
-//    fraction f: 1 at 1 %, 3 at 0.1 %;
+//    fraction f: 1 at 1 %, 3 at 0.1 % (k = 8 removes 0.10–0.13 % true points there: the
+//    oblique parts' wider spacing weighs more in a larger neighbourhood);
 //  - radius 1.5 mm (≈ 3.5 pixel footprints at 350 mm for this 400 px camera) with 2
 //    neighbours: a wrong point 2 mm off the surface has none, a true one has ~25.
 // Both fail on a lone sphere's rim (tested for in docs, not here): beyond ~75° obliquity
@@ -359,7 +360,7 @@ TEST(ScanOutlierTest, InjectedOutliersAreFoundAtTheDocumentedSettings) {
         }
       }
       OutlierOptions statistical;
-      statistical.k = 8;
+      statistical.k = 4;
       statistical.std_ratio = fraction > 0.005 ? 1.0 : 3.0;
       OutlierOptions radius;
       radius.method = OutlierMethod::kRadius;
@@ -395,11 +396,7 @@ TEST(ScanOutlierTest, InjectedOutliersAreFoundAtTheDocumentedSettings) {
         EXPECT_GE(double(found) / outliers, 0.99);
         EXPECT_GE(double(found_tree) / outliers, 0.99);
         EXPECT_LE(double(wrong) / good, 0.001);
-        // The k-d tree's 8 nearest on oblique surfaces are spread wider than the pixel
-        // window's (the window follows the image grid), so Open3D's own statistical test
-        // removes up to 0.13 % true points at these settings (docs/mesh.md); radius agrees.
-        EXPECT_LE(double(wrong_tree) / good,
-                  options.method == OutlierMethod::kStatistical ? 0.0015 : 0.001);
+        EXPECT_LE(double(wrong_tree) / good, 0.001);
       }
     }
   }

@@ -63,6 +63,81 @@ int WindowFor(const OutlierOptions& options, const cv::Mat& xyz, const cv::Mat& 
   return std::clamp(static_cast<int>(std::ceil(options.radius_mm / spacing)), 1, kMaxWindowPx);
 }
 
+// The smallest angle between the camera rays (from the origin) of horizontally or
+// vertically adjacent usable pixels: the 0.1 % quantile of a sample, times 0.9; 0 when the
+// map gives none (then the ring search looks at every ring).
+double SmallestRayAngle(const cv::Mat& xyz, const cv::Mat& usable) {
+  std::vector<double> angles;
+  for (int r = 0; r + 1 < xyz.rows; r += 3) {
+    const auto* p = xyz.ptr<cv::Vec3f>(r);
+    const auto* q = xyz.ptr<cv::Vec3f>(r + 1);
+    const auto* u = usable.ptr<std::uint8_t>(r);
+    const auto* v = usable.ptr<std::uint8_t>(r + 1);
+    for (int c = 0; c + 1 < xyz.cols; c += 3) {
+      const Eigen::Vector3d a(p[c][0], p[c][1], p[c][2]);
+      if (u[c] != 0 && u[c + 1] != 0) {
+        const Eigen::Vector3d b(p[c + 1][0], p[c + 1][1], p[c + 1][2]);
+        angles.push_back(std::atan2(a.cross(b).norm(), a.dot(b)));
+      }
+      if (u[c] != 0 && v[c] != 0) {
+        const Eigen::Vector3d b(q[c][0], q[c][1], q[c][2]);
+        angles.push_back(std::atan2(a.cross(b).norm(), a.dot(b)));
+      }
+    }
+  }
+  if (angles.size() < 100) return 0.0;
+  auto at = angles.begin() + static_cast<std::ptrdiff_t>(angles.size() / 1000);
+  std::nth_element(angles.begin(), at, angles.end());
+  return 0.9 * *at;
+}
+
+// Mean distance of pixel (r, c) to its k nearest (itself included, at 0; `others` = k − 1)
+// among the usable pixels within kMaxWindowPx rings, stopping once no further ring can hold
+// a closer one (see FindOrganizedInliers). `best` is scratch.
+template <std::size_t N>
+float RingMeanDistance(const cv::Mat& xyz,
+                       const cv::Mat& usable,
+                       int r,
+                       int c,
+                       int others,
+                       double alpha_min,
+                       std::array<float, N>* best) {
+  const cv::Vec3f centre = xyz.at<cv::Vec3f>(r, c);
+  const double range = cv::norm(centre);
+  int found = 0;
+  const auto offer = [&](int rr, int cc) {
+    if (rr < 0 || cc < 0 || rr >= xyz.rows || cc >= xyz.cols) return;
+    if (usable.at<std::uint8_t>(rr, cc) == 0) return;
+    const cv::Vec3f d = xyz.at<cv::Vec3f>(rr, cc) - centre;
+    const float dist2 = d.dot(d);
+    if (found == others && dist2 >= (*best)[static_cast<std::size_t>(others - 1)]) return;
+    int i = found < others ? found++ : others - 1;  // insertion into the sorted prefix
+    while (i > 0 && (*best)[static_cast<std::size_t>(i - 1)] > dist2) {
+      (*best)[static_cast<std::size_t>(i)] = (*best)[static_cast<std::size_t>(i - 1)];
+      --i;
+    }
+    (*best)[static_cast<std::size_t>(i)] = dist2;
+  };
+  for (int ring = 1; ring <= kMaxWindowPx; ++ring) {
+    for (int cc = c - ring; cc <= c + ring; ++cc) {
+      offer(r - ring, cc);
+      offer(r + ring, cc);
+    }
+    for (int rr = r - ring + 1; rr <= r + ring - 1; ++rr) {
+      offer(rr, c - ring);
+      offer(rr, c + ring);
+    }
+    if (found == others && alpha_min > 0.0) {
+      const double reach = range * std::sin(std::min((ring + 1) * alpha_min, M_PI / 2));
+      if ((*best)[static_cast<std::size_t>(others - 1)] < reach * reach) break;
+    }
+  }
+  if (found == 0) return 0.0f;  // no neighbour at all: mean 0, removed as Open3D does
+  float sum = 0.0f;
+  for (int i = 0; i < found; ++i) sum += std::sqrt((*best)[static_cast<std::size_t>(i)]);
+  return sum / static_cast<float>(found + 1);
+}
+
 }  // namespace
 
 std::string_view OutlierMethodName(OutlierMethod method) {
@@ -167,8 +242,16 @@ cv::Mat FindOrganizedInliers(const OrganizedMap& map,
       }
     });
   } else {
-    const int w = WindowFor(options, map.xyz, usable);
     const bool statistical = options.method == OutlierMethod::kStatistical;
+    const bool ring_search = statistical && options.window_px == 0;
+    const int w = ring_search ? kMaxWindowPx : WindowFor(options, map.xyz, usable);
+    // Ring search (automatic window, statistical): the rings of Chebyshev radius 1, 2, ... are
+    // searched until the k − 1 nearest found so far are closer than anything the next ring
+    // can hold: a pixel ρ rings away lies on a ray at least ρ·α_min from the centre's
+    // (α_min: the smallest angle between adjacent pixels' rays, measured on the map), hence
+    // at least |p|·sin(ρ·α_min) from p. So the k nearest are exact (up to 8 rings), as a k-d
+    // tree finds them, and a surface facing the camera stops after ring 1.
+    const double alpha_min = ring_search ? SmallestRayAngle(map.xyz, usable) : 0.0;
     const float radius2 = static_cast<float>(options.radius_mm * options.radius_mm);
     const int others = options.k - 1;  // the point itself is one of its k nearest
     cv::Mat mean_distance(rows, cols, CV_32FC1, cv::Scalar(0));
@@ -185,6 +268,10 @@ cv::Mat FindOrganizedInliers(const OrganizedMap& map,
             for (int c = 0; c < cols; ++c) {
               if (u[c] == 0) continue;
               const cv::Vec3f centre = p[c];
+              if (ring_search) {
+                mean[c] = RingMeanDistance(map.xyz, usable, r, c, others, alpha_min, &d2);
+                continue;
+              }
               const int c0 = std::max(c - w, 0);
               const int c1 = std::min(c + w, cols - 1);
               int count = 0;

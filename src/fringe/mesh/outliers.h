@@ -42,9 +42,11 @@ struct OutlierOptions {
   // kRadius (Open3D's remove_radius_outlier: kept with at least min_neighbours others).
   int min_neighbours = 8;  ///< >= 1.
   double radius_mm = 0.0;  ///< > 0 required for kRadius.
-  /// Organized maps: the window half-size searched for neighbours, pixels; 0 = the
-  /// smallest window holding 2k pixels (statistical) or, for radius, the window that
-  /// covers radius_mm at the map's footprint (capped at 8).
+  /// Organized maps: the window half-size searched for neighbours, pixels, [0, 8]. 0 =
+  /// automatic: statistical searches rings of pixels outwards until the k nearest are
+  /// certain (exact k-NN within 8 rings, for a map in the camera frame: rays from the
+  /// origin); radius takes the window that covers radius_mm at the map's pixel spacing.
+  /// > 0: every pixel of the (2w+1)² window is a candidate.
   int window_px = 0;
   bool IsValid(std::string* why) const;
 };
