@@ -6,11 +6,14 @@ A virtual scan at 1280×1024 (the built-in scene, `fringe simulate` + `fringe re
 runs after a warm-up) and writes the cloud and mesh it ran on; this script then runs Open3D's
 Python on the same files:
 
-  organized triangulation   ours only (Open3D has no organized-map mesher)
+  organized triangulation   ours only (Open3D has no organized-map mesher): a new mesh per
+                            call, and the streaming form reusing mesh and scratch
   statistical outliers      ours on pixel windows and on Open3D's k-d tree (C++), against
                             open3d PointCloud.remove_statistical_outlier(k, std)
   radius outliers           the same against remove_radius_outlier(n, r)
   Taubin, 10 iterations     ours against TriangleMesh.filter_smooth_taubin(10), same λ, μ
+                            (Open3D weighs each neighbour by its inverse distance, ours
+                            uniformly as Taubin 1995: the results differ by µm)
 
 "same" is the fraction of points on which our kept/removed decision equals Open3D's.
 
@@ -78,8 +81,11 @@ def main():
             return m
 
         t = ours["organized-triangulation"]
-        rows.append(("organized triangulation", t["ms"], None, None,
+        rows.append(("organized triangulation (new mesh per call)", t["ms"], None, None,
                      f'{t["triangles"]} triangles from {t["points"]} points'))
+        t = ours["organized-triangulation-reused"]
+        rows.append(("organized triangulation (mesh + workspace reused, a stream of frames)",
+                     t["ms"], None, None, "no fresh pages to fault in"))
         for name, call in (
                 ("statistical", lambda: cloud.remove_statistical_outlier(args.k, args.std)[1]),
                 ("radius", lambda: cloud.remove_radius_outlier(args.neighbours, args.radius_mm)[1])):
