@@ -73,7 +73,7 @@ check "subdivide + fill holes + transform" "$fringe" -q mesh "$work/scan.ply" -o
   --decimate ratio=0.1 --fill-holes perimeter=5 --subdivide midpoint --transform rx=180,tz=10
 
 # Bad input: one line naming the file or the step.
-check "unknown method" expect_error 'unknown smoothing method "gauss"' mesh "$work/xyz.tiff" \
+check "unknown method" expect_error '--smooth gauss: unknown smoothing method "gauss"' mesh "$work/xyz.tiff" \
   -o "$work/x.ply" --smooth gauss
 check "unknown parameter" expect_error 'unknown parameter "iters"' mesh "$work/xyz.tiff" \
   -o "$work/x.ply" --smooth taubin:iters=3

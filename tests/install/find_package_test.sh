@@ -20,5 +20,5 @@ check "run" "$work/consumer/fringe_consumer"
 # The engine links no simulator: neither Embree nor Assimp is needed by the binary.
 needed=$(readelf -d "$work/consumer/fringe_consumer" 2>/dev/null | grep NEEDED)
 check "readelf" test -n "$needed"
-check "no embree or assimp" bash -c "! printf '%s\n' \"$needed\" | grep -Eiq 'embree|assimp'"
+check "no embree, assimp or open3d" bash -c "! printf '%s\n' \"$needed\" | grep -Eiq 'embree|assimp|open3d'"
 finish

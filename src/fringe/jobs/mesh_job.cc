@@ -534,113 +534,120 @@ SurfaceMesh RunMeshSteps(OrganizedMap map,
     Params p(step.kind, step.spec, ParseStepSpec(step.kind, step.spec));
     const auto start = std::chrono::steady_clock::now();
     nlohmann::json details;
-    const bool wants_organized = step.kind == MeshStepKind::kOutliers ||
-                                 step.kind == MeshStepKind::kPoisson ||
-                                 step.kind == MeshStepKind::kTriangulate ||
-                                 (step.kind == MeshStepKind::kSmooth && !p.method().empty() &&
-                                  IsDepthMapMethod(ParseSmoothMethod(p.method())));
-    if (!wants_organized) NeedMesh(&work, &reports);
-    switch (step.kind) {
-      case MeshStepKind::kOutliers:
-        details = RunOutliers(&work, &p);
-        break;
-      case MeshStepKind::kTriangulate: {
-        if (!p.method().empty() && p.method() != "organized") {
-          FRINGE_THROW(InvalidArgumentError)
-              << label << ": unknown triangulation \"" << p.method() << "\" (expected organized)";
+    try {
+      const bool wants_organized = step.kind == MeshStepKind::kOutliers ||
+                                   step.kind == MeshStepKind::kPoisson ||
+                                   step.kind == MeshStepKind::kTriangulate ||
+                                   (step.kind == MeshStepKind::kSmooth && !p.method().empty() &&
+                                    IsDepthMapMethod(ParseSmoothMethod(p.method())));
+      if (!wants_organized) NeedMesh(&work, &reports);
+      switch (step.kind) {
+        case MeshStepKind::kOutliers:
+          details = RunOutliers(&work, &p);
+          break;
+        case MeshStepKind::kTriangulate: {
+          if (!p.method().empty() && p.method() != "organized") {
+            FRINGE_THROW(InvalidArgumentError)
+                << label << ": unknown triangulation \"" << p.method() << "\" (expected organized)";
+          }
+          const OrganizedTriangulationOptions options = TriangulationOptions(&p, work.view);
+          p.Finish();
+          if (!work.organized) {
+            FRINGE_THROW(InvalidArgumentError)
+                << label << ": triangulates an XYZ map; the data is already a mesh or cloud "
+                << "(use --poisson for a cloud)";
+          }
+          details = Triangulate(&work, options);
+          break;
         }
-        const OrganizedTriangulationOptions options = TriangulationOptions(&p, work.view);
-        p.Finish();
-        if (!work.organized) {
-          FRINGE_THROW(InvalidArgumentError)
-              << label << ": triangulates an XYZ map; the data is already a mesh or cloud "
-              << "(use --poisson for a cloud)";
+        case MeshStepKind::kSmooth:
+          if (!work.organized) NeedTriangles(work, p);
+          details = RunSmooth(&work, &p, progress);
+          break;
+        case MeshStepKind::kDecimate:
+          NeedTriangles(work, p);
+          details = RunDecimate(&work, &p);
+          break;
+        case MeshStepKind::kSubdivide: {
+          NeedTriangles(work, p);
+          const SubdivisionScheme scheme =
+              ParseSubdivisionScheme(p.method().empty() ? "loop" : p.method());
+          const int iterations = p.Int("iterations", 1);
+          p.Finish();
+          work.mesh = SubdivideMesh(work.mesh, scheme, iterations);
+          details = {{"scheme", ToString(scheme)}, {"iterations", iterations}};
+          break;
         }
-        details = Triangulate(&work, options);
-        break;
-      }
-      case MeshStepKind::kSmooth:
-        if (!work.organized) NeedTriangles(work, p);
-        details = RunSmooth(&work, &p, progress);
-        break;
-      case MeshStepKind::kDecimate:
-        NeedTriangles(work, p);
-        details = RunDecimate(&work, &p);
-        break;
-      case MeshStepKind::kSubdivide: {
-        NeedTriangles(work, p);
-        const SubdivisionScheme scheme =
-            ParseSubdivisionScheme(p.method().empty() ? "loop" : p.method());
-        const int iterations = p.Int("iterations", 1);
-        p.Finish();
-        work.mesh = SubdivideMesh(work.mesh, scheme, iterations);
-        details = {{"scheme", ToString(scheme)}, {"iterations", iterations}};
-        break;
-      }
-      case MeshStepKind::kNormals: {
-        const int k = p.Int("k", 30);
-        p.Finish();
-        if (work.mesh.HasTriangles()) {
-          ComputeVertexNormals(&work.mesh);
-          details = {{"normals", "area-weighted vertex normals"}};
-        } else {
-          EstimateCloudNormals(&work.mesh, k);
-          details = {{"normals", "estimated from the nearest points, oriented to the camera"},
-                     {"k", k}};
+        case MeshStepKind::kNormals: {
+          const int k = p.Int("k", 30);
+          p.Finish();
+          if (work.mesh.HasTriangles()) {
+            ComputeVertexNormals(&work.mesh);
+            details = {{"normals", "area-weighted vertex normals"}};
+          } else {
+            EstimateCloudNormals(&work.mesh, k);
+            details = {{"normals", "estimated from the nearest points, oriented to the camera"},
+                       {"k", k}};
+          }
+          break;
         }
-        break;
-      }
-      case MeshStepKind::kPoisson:
-        details = RunPoisson(&work, &p);
-        break;
-      case MeshStepKind::kComponents: {
-        NeedTriangles(work, p);
-        ComponentFilterOptions options;
-        options.min_triangles = p.Int("min_triangles", 0);
-        options.min_area_mm2 = p.Double("min_area", 0.0);
-        options.largest_only = p.Flag("largest");
-        p.Finish();
-        if (options.min_triangles == 0 && options.min_area_mm2 == 0.0 && !options.largest_only) {
-          FRINGE_THROW(InvalidArgumentError)
-              << label << ": give min_triangles=<count>, min_area=<mm²> or largest";
+        case MeshStepKind::kPoisson:
+          details = RunPoisson(&work, &p);
+          break;
+        case MeshStepKind::kComponents: {
+          NeedTriangles(work, p);
+          ComponentFilterOptions options;
+          options.min_triangles = p.Int("min_triangles", 0);
+          options.min_area_mm2 = p.Double("min_area", 0.0);
+          options.largest_only = p.Flag("largest");
+          p.Finish();
+          if (options.min_triangles == 0 && options.min_area_mm2 == 0.0 && !options.largest_only) {
+            FRINGE_THROW(InvalidArgumentError)
+                << label << ": give min_triangles=<count>, min_area=<mm²> or largest";
+          }
+          ComponentSummary summary;
+          work.mesh = RemoveSmallComponents(work.mesh, options, &summary);
+          details = {{"components", summary.components},
+                     {"removed_components", summary.removed_components},
+                     {"removed_triangles", summary.removed_triangles}};
+          break;
         }
-        ComponentSummary summary;
-        work.mesh = RemoveSmallComponents(work.mesh, options, &summary);
-        details = {{"components", summary.components},
-                   {"removed_components", summary.removed_components},
-                   {"removed_triangles", summary.removed_triangles}};
-        break;
+        case MeshStepKind::kFillHoles: {
+          NeedTriangles(work, p);
+          HoleFillOptions options;
+          options.max_perimeter_mm = p.Double("perimeter", 0.0);
+          p.Finish();
+          const HoleFillSummary summary = FillHoles(&work.mesh, options);
+          details = {{"holes", summary.holes},
+                     {"filled", summary.filled},
+                     {"added_triangles", summary.added_triangles},
+                     {"largest_unfilled_perimeter_mm", summary.largest_unfilled_perimeter_mm}};
+          break;
+        }
+        case MeshStepKind::kTransform: {
+          const Eigen::Isometry3d pose = PoseFromParams(&p);
+          const double scale = p.Double("scale", 1.0);
+          p.Finish();
+          TransformMesh(&work.mesh, pose, scale);
+          details = {{"matrix", {}}, {"scale", scale}};
+          const Eigen::Matrix4d m = pose.matrix();
+          for (int r = 0; r < 4; ++r)
+            details["matrix"].push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
+          break;
+        }
+        case MeshStepKind::kSection: {
+          NeedTriangles(work, p);
+          fs::path prefix = run.section_prefix;
+          prefix += "_" + std::to_string(++sections);
+          details = RunSection(work, &p, prefix);
+          break;
+        }
       }
-      case MeshStepKind::kFillHoles: {
-        NeedTriangles(work, p);
-        HoleFillOptions options;
-        options.max_perimeter_mm = p.Double("perimeter", 0.0);
-        p.Finish();
-        const HoleFillSummary summary = FillHoles(&work.mesh, options);
-        details = {{"holes", summary.holes},
-                   {"filled", summary.filled},
-                   {"added_triangles", summary.added_triangles},
-                   {"largest_unfilled_perimeter_mm", summary.largest_unfilled_perimeter_mm}};
-        break;
-      }
-      case MeshStepKind::kTransform: {
-        const Eigen::Isometry3d pose = PoseFromParams(&p);
-        const double scale = p.Double("scale", 1.0);
-        p.Finish();
-        TransformMesh(&work.mesh, pose, scale);
-        details = {{"matrix", {}}, {"scale", scale}};
-        const Eigen::Matrix4d m = pose.matrix();
-        for (int r = 0; r < 4; ++r)
-          details["matrix"].push_back({m(r, 0), m(r, 1), m(r, 2), m(r, 3)});
-        break;
-      }
-      case MeshStepKind::kSection: {
-        NeedTriangles(work, p);
-        fs::path prefix = run.section_prefix;
-        prefix += "_" + std::to_string(++sections);
-        details = RunSection(work, &p, prefix);
-        break;
-      }
+    } catch (const InvalidArgumentError& e) {
+      // Every message names its step.
+      const std::string message = e.what();
+      if (message.rfind("--", 0) == 0) throw;
+      throw InvalidArgumentError(label + ": " + message);
     }
     const std::size_t vertices =
         work.organized ? static_cast<std::size_t>(cv::countNonZero(UsablePixels(work.map)))

@@ -557,15 +557,12 @@ nlohmann::json RunReferencePlaneReconstructJob(const ReconstructJob& job,
   }
   nlohmann::json mesh_report;
   if (!job.mesh.empty()) {
-    // The plane frame: the camera sits at camera_center, above the plane.
-    ViewModel view;
-    view.viewpoint = sys.geometry.camera_center.cast<float>();
     MeshWriteOptions write;
     write.ascii = job.ply_format == PlyFormat::kAscii;
     write.normals = job.normals;
     mesh_report = WriteScanMesh(OrganizedMap{xyz, valid, texture8, normals, cv::Mat()},
                                 job.mesh_steps,
-                                view,
+                                ViewModel{},  // the points are in the camera frame
                                 job.mesh,
                                 write,
                                 progress);
