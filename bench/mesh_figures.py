@@ -4,8 +4,8 @@
   /usr/bin/python3 bench/mesh_figures.py [--build build] [--out docs/images]
 
 1. mesh_smoothers.png: the face scene (640 px camera, 6 DN noise) meshed by `fringe reconstruct
-   --mesh`, then each smoother through `fringe mesh --smooth ...`; every mesh shaded with a
-   headlight at its vertices' camera pixels (the calibration's K), cropped to nose and eyes.
+   --mesh`, then each smoother through `fringe mesh --smooth ...`; every vertex's signed depth
+   error against the simulator's exact surface along its viewing ray, with the RMS.
 2. mesh_section.png / mesh_section.svg: `fringe mesh --section y=...` through the face (the SVG
    is fringe's own; the PNG plots its CSV).
 """
@@ -35,29 +35,6 @@ SMOOTHERS = [
 ]
 
 
-def shade(mesh_path, K, size, pixels=None):
-    """Headlight-plus-side-light shading of each vertex at its camera pixel: `pixels` (the
-    unsmoothed scan's, for smoothers that keep the vertices) or the projection with K
-    (depth filters move points along their own rays, so their pixel stays)."""
-    m = o3d.io.read_triangle_mesh(mesh_path)
-    if not m.has_vertex_normals():
-        m.compute_vertex_normals()
-    v = np.asarray(m.vertices)
-    n = np.asarray(m.vertex_normals)
-    if pixels is not None and len(pixels[0]) == len(v):
-        u, w = pixels
-    else:
-        u = np.rint(K[0, 0] * v[:, 0] / v[:, 2] + K[0, 2]).astype(int)
-        w = np.rint(K[1, 1] * v[:, 1] / v[:, 2] + K[1, 2]).astype(int)
-    light = np.array([-0.6, -0.55, -0.6])  # from the upper left, grazing: shows the noise
-    light /= np.linalg.norm(light)
-    level = np.clip(n @ light, 0, 1) ** 1.2
-    image = np.full((size[1], size[0]), 30, np.uint8)
-    ok = (u >= 0) & (u < size[0]) & (w >= 0) & (w < size[1])
-    image[w[ok], u[ok]] = (40 + 215 * level[ok]).astype(np.uint8)
-    return image, (u, w)
-
-
 def main():
     ap = argparse.ArgumentParser()
     ap.add_argument("--build", default="build")
@@ -71,35 +48,60 @@ def main():
         run("reconstruct", f"{tmp}/sim/scan.json", "--xyz-map", f"{tmp}/xyz.tiff", "--mesh", f"{tmp}/scan.ply")
         cal = json.load(open(f"{tmp}/sim/calibration.json"))
         K = np.array(cal["camera"]["K"], float)
+        dist = np.array(cal["camera"].get("dist", []), float)  # the camera's lens distortion
         size = (cal["camera"]["width"], cal["camera"]["height"])
-        tiles = []
-        pixels = None
-        for label, spec in SMOOTHERS:
+        # Signed depth error of every vertex against the exact surface (the simulator's
+        # truth map; OpenCV reads its x, y, z samples as z, y, x).
+        truth_z = cv2.imread(f"{tmp}/sim/truth/xyz.tiff", cv2.IMREAD_UNCHANGED)[:, :, 0]
+        import matplotlib
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+        fig, axes = plt.subplots(3, 3, figsize=(11, 10.2), dpi=100)
+        limit = None
+        for ax, (label, spec) in zip(axes.ravel(), SMOOTHERS):
             path = f"{tmp}/scan.ply"
             if spec:
                 path = f"{tmp}/{spec.split(':')[0]}.ply"
                 run("mesh", f"{tmp}/xyz.tiff", "-o", path, "--smooth", spec)
-            image, where = shade(path, K, size, pixels)
-            if pixels is None:
-                pixels = where
-            h, w = image.shape
-            crop = image[int(0.18 * h):int(0.62 * h), int(0.30 * w):int(0.70 * w)]
-            crop = cv2.resize(crop, None, fx=1.5, fy=1.5, interpolation=cv2.INTER_NEAREST)
-            tile = cv2.cvtColor(crop, cv2.COLOR_GRAY2BGR)
-            cv2.rectangle(tile, (0, 0), (tile.shape[1], 26), (0, 0, 0), -1)
-            cv2.putText(tile, label, (6, 19), cv2.FONT_HERSHEY_SIMPLEX, 0.55, (255, 255, 255), 1,
-                        cv2.LINE_AA)
-            tiles.append(tile)
-        rows = [np.hstack(tiles[i:i + 3]) for i in range(0, len(tiles), 3)]
-        cv2.imwrite(os.path.join(args.out, "mesh_smoothers.png"), np.vstack(rows))
+            m = o3d.io.read_triangle_mesh(path)
+            v = np.asarray(m.vertices)
+            # Each vertex's error is measured along its own viewing ray: the exact surface's
+            # depth interpolated at the vertex's (sub-pixel) projection; shown at that pixel.
+            projected, _ = cv2.projectPoints(v.reshape(-1, 1, 3), np.zeros(3), np.zeros(3), K, dist)
+            us = projected[:, 0, 0].astype(np.float32)
+            ws = projected[:, 0, 1].astype(np.float32)
+            n = len(us)
+            side = int(np.ceil(np.sqrt(n)))  # remap wants maps under 32767 on a side
+            pad = side * side - n
+            map_u = np.pad(us, (0, pad), constant_values=-1).reshape(side, side)
+            map_w = np.pad(ws, (0, pad), constant_values=-1).reshape(side, side)
+            z_true = cv2.remap(truth_z, map_u, map_w, cv2.INTER_LINEAR,
+                               borderMode=cv2.BORDER_CONSTANT, borderValue=float("nan")).ravel()[:n]
+            u = np.rint(us).astype(int)
+            w = np.rint(ws).astype(int)
+            error = np.full(truth_z.shape, np.nan, np.float32)
+            ok = (u >= 0) & (u < size[0]) & (w >= 0) & (w < size[1]) & np.isfinite(z_true)
+            error[w[ok], u[ok]] = v[ok, 2] - z_true[ok]
+            h, wd = error.shape
+            crop = error[int(0.12 * h):int(0.80 * h), int(0.28 * wd):int(0.72 * wd)]
+            finite = crop[np.isfinite(crop)]
+            rms = float(np.sqrt(np.mean(finite ** 2)))
+            if limit is None:
+                limit = 2.5 * rms  # ±2.5 σ of the unsmoothed scan
+            image = ax.imshow(crop, cmap="RdBu_r", vmin=-limit, vmax=limit, interpolation="nearest")
+            ax.set_title(f"{label}\nRMS {rms * 1000:.1f} µm", fontsize=10)
+            ax.set_xticks([])
+            ax.set_yticks([])
+        fig.suptitle("Depth error against the exact surface, face scene, 640 px, 6 DN noise "
+                     "(fringe reconstruct --mesh, fringe mesh --smooth ...)", fontsize=11)
+        fig.colorbar(image, ax=axes.ravel().tolist(), shrink=0.6, label="z − z_true (mm)")
+        fig.savefig(os.path.join(args.out, "mesh_smoothers.png"))
+        plt.close(fig)
 
         # A section through the eyes and nose tip (y = -20 mm in the camera frame).
         run("mesh", f"{tmp}/scan.ply", "-o", f"{tmp}/sec.ply", "--smooth", "taubin:iterations=10",
             "--section", "y=-20")
         shutil.copy(f"{tmp}/sec_section_1.svg", os.path.join(args.out, "mesh_section.svg"))
-        import matplotlib
-        matplotlib.use("Agg")
-        import matplotlib.pyplot as plt
         lines = {}
         for row in csv.DictReader(open(f"{tmp}/sec_section_1.csv")):
             lines.setdefault(int(row["polyline"]), []).append((float(row["x_mm"]), float(row["z_mm"])))
