@@ -51,6 +51,110 @@ bool CellTriangle(std::uint8_t kind, int t, std::array<int, 3>* corners) {
   return (*corners)[0] >= 0;
 }
 
+struct FullCellCounts {
+  long candidates = 0, edge = 0, oblique = 0, kept = 0, facing = 0;
+};
+
+// The cells of one row whose four pixels are usable: the same tests as the general loop of
+// TriangulateOrganizedMap (footprint from the four grid edges across the ray of pixel 0,
+// split along the shorter diagonal, edge and obliquity tests), written without branches on
+// the data so that the compiler can run it across several cells at once. top / bottom: the
+// two pixel rows as x, y, z floats.
+FullCellCounts ClassifyFullCells(const float* top,
+                                 const float* bottom,
+                                 const std::uint8_t* u_top,
+                                 const std::uint8_t* u_bottom,
+                                 int cell_cols,
+                                 float max_edge2_factor,
+                                 float min_cos2,
+                                 bool test_obliquity,
+                                 bool parallel,
+                                 const Eigen::Vector3f& view_direction,
+                                 const Eigen::Vector3f& viewpoint,
+                                 Cell* cells) {
+  long candidates = 0, edge = 0, oblique = 0, kept = 0, facing = 0;
+  const float cos2 = test_obliquity ? min_cos2 : -1.0f;
+  const float perspective = parallel ? 0.0f : 1.0f;
+  const float direction_x = parallel ? view_direction.x() : 0.0f;
+  const float direction_y = parallel ? view_direction.y() : 0.0f;
+  const float direction_z = parallel ? view_direction.z() : 0.0f;
+  for (int c = 0; c < cell_cols; ++c) {
+    const bool full = (u_top[c] & u_top[c + 1] & u_bottom[c] & u_bottom[c + 1]) != 0;
+    const float* p0 = top + 3 * c;
+    const float* p1 = top + 3 * (c + 1);
+    const float* p2 = bottom + 3 * c;
+    const float* p3 = bottom + 3 * (c + 1);
+    // Edge vectors: 01, 23, 02, 13 (grid), 03, 12 (diagonals, from 0 and from 1).
+    const float e01x = p1[0] - p0[0], e01y = p1[1] - p0[1], e01z = p1[2] - p0[2];
+    const float e23x = p3[0] - p2[0], e23y = p3[1] - p2[1], e23z = p3[2] - p2[2];
+    const float e02x = p2[0] - p0[0], e02y = p2[1] - p0[1], e02z = p2[2] - p0[2];
+    const float e13x = p3[0] - p1[0], e13y = p3[1] - p1[1], e13z = p3[2] - p1[2];
+    const float e03x = p3[0] - p0[0], e03y = p3[1] - p0[1], e03z = p3[2] - p0[2];
+    const float e12x = p2[0] - p1[0], e12y = p2[1] - p1[1], e12z = p2[2] - p1[2];
+    // The ray: a blend, not a branch (`perspective` is 1 or 0 for the whole loop).
+    const float rx = perspective * (p0[0] - viewpoint.x()) + direction_x;
+    const float ry = perspective * (p0[1] - viewpoint.y()) + direction_y;
+    const float rz = perspective * (p0[2] - viewpoint.z()) + direction_z;
+    const float inv_r2 = 1.0f / (rx * rx + ry * ry + rz * rz);
+    const float l01 = e01x * e01x + e01y * e01y + e01z * e01z;
+    const float l23 = e23x * e23x + e23y * e23y + e23z * e23z;
+    const float l02 = e02x * e02x + e02y * e02y + e02z * e02z;
+    const float l13 = e13x * e13x + e13y * e13y + e13z * e13z;
+    const float l03 = e03x * e03x + e03y * e03y + e03z * e03z;
+    const float l12 = e12x * e12x + e12y * e12y + e12z * e12z;
+    const float a01 = e01x * rx + e01y * ry + e01z * rz;
+    const float a23 = e23x * rx + e23y * ry + e23z * rz;
+    const float a02 = e02x * rx + e02y * ry + e02z * rz;
+    const float a13 = e13x * rx + e13y * ry + e13z * rz;
+    const float footprint2 = std::min(std::min(l01 - a01 * a01 * inv_r2, l23 - a23 * a23 * inv_r2),
+                                      std::min(l02 - a02 * a02 * inv_r2, l13 - a13 * a13 * inv_r2));
+    const float max_edge2 = max_edge2_factor * footprint2;
+    const bool diagonal03 = l03 <= l12;
+    // Triangle 0: (0, 2, 3) or (0, 2, 1); triangle 1: (0, 3, 1) or (1, 2, 3).
+    const float t0_edge =
+        diagonal03 ? std::max(std::max(l02, l23), l03) : std::max(std::max(l02, l12), l01);
+    const float t1_edge =
+        diagonal03 ? std::max(std::max(l03, l13), l01) : std::max(std::max(l12, l23), l13);
+    // Normals: (b − a) × (c − a). T0: 02 × 03 or 02 × 01; T1: 03 × 01 or 12 × 13.
+    const float t0bx = e02x, t0by = e02y, t0bz = e02z;
+    const float t0cx = diagonal03 ? e03x : e01x, t0cy = diagonal03 ? e03y : e01y,
+                t0cz = diagonal03 ? e03z : e01z;
+    const float t1bx = diagonal03 ? e03x : e12x, t1by = diagonal03 ? e03y : e12y,
+                t1bz = diagonal03 ? e03z : e12z;
+    const float t1cx = diagonal03 ? e01x : e13x, t1cy = diagonal03 ? e01y : e13y,
+                t1cz = diagonal03 ? e01z : e13z;
+    const float n0x = t0by * t0cz - t0bz * t0cy, n0y = t0bz * t0cx - t0bx * t0cz,
+                n0z = t0bx * t0cy - t0by * t0cx;
+    const float n1x = t1by * t1cz - t1bz * t1cy, n1y = t1bz * t1cx - t1bx * t1cz,
+                n1z = t1bx * t1cy - t1by * t1cx;
+    const float along0 = n0x * rx + n0y * ry + n0z * rz;
+    const float along1 = n1x * rx + n1y * ry + n1z * rz;
+    const float norm0 = n0x * n0x + n0y * n0y + n0z * n0z;
+    const float norm1 = n1x * n1x + n1y * n1y + n1z * n1z;
+    // Bitwise & on the tests (no short-circuit: no branches).
+    const int f = full ? 1 : 0;
+    const int edge0 = t0_edge > max_edge2 ? 1 : 0, edge1 = t1_edge > max_edge2 ? 1 : 0;
+    const int oblique0 = (1 - edge0) & (along0 * along0 * inv_r2 < cos2 * norm0 ? 1 : 0);
+    const int oblique1 = (1 - edge1) & (along1 * along1 * inv_r2 < cos2 * norm1 ? 1 : 0);
+    const int keep0 = f & (1 - edge0) & (1 - oblique0);
+    const int keep1 = f & (1 - edge1) & (1 - oblique1);
+    // Corners of the kept triangles: T0 = {0, 2, 3} or {0, 2, 1}; T1 = {0, 3, 1} or {1, 2, 3}.
+    const int corners0 = diagonal03 ? 0b1101 : 0b0111;
+    const int corners1 = diagonal03 ? 0b1011 : 0b1110;
+    const int keep = keep0 | (keep1 << 1);
+    // Unconditional stores (cells start zeroed, and the general loop fills the others).
+    cells[c].kind = static_cast<std::uint8_t>(f * (diagonal03 ? kDiagonal03 : kDiagonal12));
+    cells[c].keep = static_cast<std::uint8_t>(keep);
+    cells[c].corners = static_cast<std::uint8_t>((keep0 * corners0) | (keep1 * corners1));
+    candidates += 2 * f;
+    edge += f * (edge0 + edge1);
+    oblique += f * (oblique0 + oblique1);
+    kept += keep0 + keep1;
+    facing += (keep0 & (along0 < 0.0f ? 1 : 0)) + (keep1 & (along1 < 0.0f ? 1 : 0));
+  }
+  return {candidates, edge, oblique, kept, facing};
+}
+
 int KeptTriangles(const Cell& cell) { return (cell.keep & 1) + (cell.keep >> 1 & 1); }
 
 Rgb8 TextureColor(const cv::Mat& texture, int r, int c) {
@@ -202,6 +306,9 @@ void TriangulateOrganizedMap(const OrganizedMap& map,
   std::vector<Cell>& cells = buffers.cells;
   cells.assign(static_cast<std::size_t>(cell_rows) * cell_cols, Cell{});
   const bool gather_normals = options.normals && map.normals.empty();
+  // Cells with four usable pixels (nearly all) take the branch-free row loop; the depth-jump
+  // test, when on, and cells with three usable pixels take the general one below.
+  const bool fast = max_jump == 0.0f;
   std::atomic<long> candidates{0}, rejected_edge{0}, rejected_obliquity{0}, rejected_jump{0},
       facing{0}, kept_total{0};
   tbb::parallel_for(
@@ -213,11 +320,31 @@ void TriangulateOrganizedMap(const OrganizedMap& map,
           const auto* u_top = usable.ptr<std::uint8_t>(r);
           const auto* u_bottom = usable.ptr<std::uint8_t>(r + 1);
           Cell* cell_row = cells.data() + static_cast<std::size_t>(r) * cell_cols;
+          if (fast) {
+            const FullCellCounts counts =
+                ClassifyFullCells(reinterpret_cast<const float*>(p_top),
+                                  reinterpret_cast<const float*>(p_bottom),
+                                  u_top,
+                                  u_bottom,
+                                  cell_cols,
+                                  static_cast<float>(max_edge2_factor),
+                                  min_cos2,
+                                  test_obliquity,
+                                  parallel,
+                                  view_direction,
+                                  viewpoint,
+                                  cell_row);
+            n_candidates += counts.candidates;
+            n_edge += counts.edge;
+            n_oblique += counts.oblique;
+            n_kept += counts.kept;
+            n_facing += counts.facing;
+          }
           for (int c = 0; c < cell_cols; ++c) {
             const std::array<bool, 4> ok = {
                 u_top[c] != 0, u_top[c + 1] != 0, u_bottom[c] != 0, u_bottom[c + 1] != 0};
             const int count = ok[0] + ok[1] + ok[2] + ok[3];
-            if (count < 3) continue;
+            if (count < 3 || (fast && count == 4)) continue;
             const std::array<Eigen::Vector3f, 4> p = {
                 Eigen::Vector3f(p_top[c][0], p_top[c][1], p_top[c][2]),
                 Eigen::Vector3f(p_top[c + 1][0], p_top[c + 1][1], p_top[c + 1][2]),
@@ -299,8 +426,7 @@ void TriangulateOrganizedMap(const OrganizedMap& map,
   const bool flip = 2 * facing.load() < kept_total.load();
 
   // Pass 2: which pixels become vertices, counted per row.
-  buffers.index.create(rows, cols, CV_32SC1);
-  buffers.index.setTo(cv::Scalar(-1));
+  buffers.index.create(rows, cols, CV_32SC1);  // every entry written by pass 2
   cv::Mat& index = buffers.index;
   std::vector<long>& row_vertices = buffers.row_vertices;
   std::vector<long>& row_triangles = buffers.row_triangles;
@@ -309,21 +435,41 @@ void TriangulateOrganizedMap(const OrganizedMap& map,
   const auto cell_at = [&](int r, int c) -> const Cell& {
     return cells[static_cast<std::size_t>(r) * cell_cols + c];
   };
+  // A pixel is a vertex when a kept triangle of one of its (up to) four cells uses it: the
+  // corner bits of the cells above-left, above, left and here, rows missing at the border
+  // read as an all-zero row. Branch-free over the interior columns.
+  const std::vector<Cell> no_cells(static_cast<std::size_t>(std::max(cell_cols, 1)));
+  const std::uint8_t isolated = options.keep_isolated_vertices ? 1 : 0;
   tbb::parallel_for(0, rows, [&](int r) {
     const auto* u = usable.ptr<std::uint8_t>(r);
     auto* idx = index.ptr<int>(r);
+    const Cell* above =
+        r > 0 ? &cells[static_cast<std::size_t>(r - 1) * cell_cols] : no_cells.data();
+    const Cell* here =
+        r < cell_rows ? &cells[static_cast<std::size_t>(r) * cell_cols] : no_cells.data();
+    const auto used_at = [&](int c) -> int {
+      int bits = 0;
+      if (c > 0) bits |= (above[c - 1].corners >> 3) | (here[c - 1].corners >> 1);
+      if (c < cell_cols) bits |= (above[c].corners >> 2) | here[c].corners;
+      return (bits & 1) | isolated;
+    };
     long count = 0;
-    for (int c = 0; c < cols; ++c) {
-      if (u[c] == 0) continue;
-      bool used = options.keep_isolated_vertices;
-      if (!used && r > 0 && c > 0) used = (cell_at(r - 1, c - 1).corners >> 3 & 1) != 0;
-      if (!used && r > 0 && c < cell_cols) used = (cell_at(r - 1, c).corners >> 2 & 1) != 0;
-      if (!used && r < cell_rows && c > 0) used = (cell_at(r, c - 1).corners >> 1 & 1) != 0;
-      if (!used && r < cell_rows && c < cell_cols) used = (cell_at(r, c).corners & 1) != 0;
-      if (used) {
-        idx[c] = 0;  // marked; numbered in pass 3
-        ++count;
-      }
+    if (cols > 0) {
+      const int first = u[0] != 0 ? used_at(0) : 0;
+      idx[0] = first - 1;  // 0 = marked (numbered in pass 3), -1 = not a vertex
+      count += first;
+    }
+    for (int c = 1; c < cell_cols; ++c) {
+      const int bits = (above[c - 1].corners >> 3) | (here[c - 1].corners >> 1) |
+                       (above[c].corners >> 2) | here[c].corners;
+      const int used = u[c] != 0 ? ((bits & 1) | isolated) : 0;
+      idx[c] = used - 1;
+      count += used;
+    }
+    if (cols > 1) {
+      const int last = u[cols - 1] != 0 ? used_at(cols - 1) : 0;
+      idx[cols - 1] = last - 1;
+      count += last;
     }
     row_vertices[static_cast<std::size_t>(r) + 1] = count;
     if (r < cell_rows) {

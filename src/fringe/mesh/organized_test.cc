@@ -7,6 +7,8 @@
 #include <gmock/gmock.h>
 #include <gtest/gtest.h>
 
+#include <random>
+
 namespace fringe {
 namespace {
 
@@ -156,6 +158,39 @@ TEST(OrganizedTriangulationTest, BadInputNamesTheProblem) {
   // All pixels invalid: an empty mesh, no throw.
   map.xyz.setTo(cv::Scalar(NAN, NAN, NAN));
   EXPECT_EQ(TriangulateOrganizedMap(map).VertexCount(), 0u);
+}
+
+// Oracle: the branch-free path for cells with four usable pixels gives the general path's
+// mesh bit for bit (a depth-jump limit that never triggers sends every cell through the
+// general one), on a map with noise, steps, grazing slopes and holes.
+TEST(OrganizedTriangulationTest, FastPathEqualsGeneralPath) {
+  std::mt19937 rng(17);
+  std::normal_distribution<float> noise(0.0f, 0.05f);
+  OrganizedMap map = MapOf(160, 120, kFocal, [&](float x, float y) {
+    const float step = x > 0.05f ? 15.0f : 0.0f;                   // a depth jump
+    const float slope = y > 0.04f ? 824.0f * (y - 0.04f) : 0.0f;  // a ramp at ~70°
+    return 300.0f + step + slope + noise(rng);
+  });
+  for (int r = 40; r < 50; ++r) {
+    for (int c = 60; c < 75; ++c) map.valid.at<std::uint8_t>(r, c) = (r + c) % 3 == 0;
+  }
+  OrganizedTriangulationOptions fast_options;
+  fast_options.max_obliquity_deg = 60.0;  // the ramp fails this one, the step the edge test
+  OrganizedTriangulationOptions general = fast_options;
+  general.max_depth_jump_mm = 1e9;
+  OrganizedTriangulationSummary fast_summary, general_summary;
+  const SurfaceMesh fast = TriangulateOrganizedMap(map, fast_options, &fast_summary);
+  const SurfaceMesh reference = TriangulateOrganizedMap(map, general, &general_summary);
+  EXPECT_GT(fast_summary.rejected_edge, 0);
+  EXPECT_GT(fast_summary.rejected_obliquity, 0);
+  EXPECT_EQ(fast_summary.rejected_edge, general_summary.rejected_edge);
+  EXPECT_EQ(fast_summary.rejected_obliquity, general_summary.rejected_obliquity);
+  ASSERT_EQ(fast.triangles, reference.triangles);
+  ASSERT_EQ(fast.vertices, reference.vertices);
+  ASSERT_EQ(fast.normals.size(), reference.normals.size());
+  for (std::size_t v = 0; v < fast.normals.size(); ++v) {
+    ASSERT_EQ(fast.normals[v], reference.normals[v]) << v;
+  }
 }
 
 TEST(OrganizedTriangulationTest, CloudKeepsEveryUsablePixel) {
