@@ -304,11 +304,16 @@ void TriangulateOrganizedMap(const OrganizedMap& map,
   const int cell_rows = std::max(rows - 1, 0);
   const int cell_cols = std::max(cols - 1, 0);
   std::vector<Cell>& cells = buffers.cells;
-  cells.assign(static_cast<std::size_t>(cell_rows) * cell_cols, Cell{});
   const bool gather_normals = options.normals && map.normals.empty();
   // Cells with four usable pixels (nearly all) take the branch-free row loop; the depth-jump
   // test, when on, and cells with three usable pixels take the general one below.
   const bool fast = max_jump == 0.0f;
+  // The fast loop writes every cell of its rows; otherwise the general loop needs them zeroed.
+  if (fast) {
+    cells.resize(static_cast<std::size_t>(cell_rows) * cell_cols);
+  } else {
+    cells.assign(static_cast<std::size_t>(cell_rows) * cell_cols, Cell{});
+  }
   std::atomic<long> candidates{0}, rejected_edge{0}, rejected_obliquity{0}, rejected_jump{0},
       facing{0}, kept_total{0};
   tbb::parallel_for(
