@@ -70,7 +70,11 @@ check "poisson" "$fringe" -q mesh "$work/cloud.ply" -o "$work/poisson.ply" \
   --outliers radius:radius=2,neighbours=6 --poisson depth=7,trim=0.05 --report "$work/poisson.json"
 check "open3d reads poisson" o3d_mesh "$work/poisson.ply" 1000 10000000
 check "subdivide + fill holes + transform" "$fringe" -q mesh "$work/scan.ply" -o "$work/sub.ply" \
-  --decimate ratio=0.1 --fill-holes perimeter=5 --subdivide midpoint --transform rx=180,tz=10
+  --decimate ratio=0.1 --fill-holes perimeter=5 --subdivide midpoint --transform rx=180,tz=10 \
+  --components largest --report "$work/sub.json"
+check "largest component" "$py" -c "
+import json,sys; r=json.load(open('$work/sub.json')); c=[s for s in r['steps'] if s['step']=='components'][0]['details']
+print('components', c); sys.exit(0 if c['components']>=1 and c['removed_components']==c['components']-1 else 1)"
 
 # Bad input: one line naming the file or the step.
 check "unknown method" expect_error '--smooth gauss: unknown smoothing method "gauss"' mesh "$work/xyz.tiff" \

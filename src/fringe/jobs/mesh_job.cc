@@ -476,12 +476,23 @@ StepSpec ParseStepSpec(MeshStepKind kind, const std::string& spec) {
   const std::string label = StepLabel(kind, spec);
   StepSpec out;
   std::string rest = spec;
+  // Only these steps choose a method; for the others a lone word is a flag parameter
+  // ("--components largest", "--poisson linear").
+  const bool has_methods = kind == MeshStepKind::kOutliers || kind == MeshStepKind::kTriangulate ||
+                           kind == MeshStepKind::kSmooth || kind == MeshStepKind::kDecimate ||
+                           kind == MeshStepKind::kSubdivide;
   const std::size_t colon = spec.find(':');
   const std::size_t first_equal = spec.find('=');
   if (colon != std::string::npos && (first_equal == std::string::npos || colon < first_equal)) {
+    if (!has_methods) {
+      FRINGE_THROW(InvalidArgumentError)
+          << label << ": --" << MeshStepName(kind) << " has no methods, only key=value "
+          << "parameters";
+    }
     out.method = spec.substr(0, colon);
     rest = spec.substr(colon + 1);
-  } else if (first_equal == std::string::npos && spec.find(',') == std::string::npos) {
+  } else if (has_methods && first_equal == std::string::npos &&
+             spec.find(',') == std::string::npos) {
     out.method = spec;
     rest.clear();
   }
