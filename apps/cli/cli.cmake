@@ -6,6 +6,7 @@ add_executable(fringe
   simulate_command.cc
   reconstruct_command.cc
   mesh_command.cc
+  register_command.cc
   evaluate_command.cc
   calibrate_command.cc
   calibrate_gamma_command.cc

@@ -30,6 +30,7 @@ PY
 }
 
 check "help mesh" bash -c "\"$fringe\" mesh --help | grep -q -- '--decimate'"
+check "help register" bash -c "\"$fringe\" register --help | grep -q -- '--landmarks'"
 check "help example" bash -c "\"$fringe\" mesh --help | grep -q 'quadric:triangles='"
 
 check "simulate" "$fringe" -q simulate --scene demo --camera-width 320 --periods 1,8,64 \
@@ -75,6 +76,22 @@ check "subdivide + fill holes + transform" "$fringe" -q mesh "$work/scan.ply" -o
 check "largest component" "$py" -c "
 import json,sys; r=json.load(open('$work/sub.json')); c=[s for s in r['steps'] if s['step']=='components'][0]['details']
 print('components', c); sys.exit(0 if c['components']>=1 and c['removed_components']==c['components']-1 else 1)"
+
+# Registration: a view moved by a known pose is registered back onto the original.
+check "moved view" "$fringe" -q mesh "$work/scan.ply" -o "$work/moved.ply" --transform rz=3,tx=1.5,ty=-0.5
+check "register" "$fringe" -q register "$work/moved.ply" "$work/scan.ply" -o "$work/pose.json" \
+  --max-distance 3
+check "register pose" "$py" -c "
+import json, math, sys, numpy as np
+p = json.load(open('$work/pose.json')); m = np.array(p['target_from_source'])
+a = math.radians(3); moved = np.array([[math.cos(a), -math.sin(a), 0, 1.5], [math.sin(a), math.cos(a), 0, -0.5], [0, 0, 1, 0], [0, 0, 0, 1]])
+err = np.abs(m @ moved - np.eye(4)).max(); print('pose error', err, 'fitness', p['fitness'], 'reliable', p['reliable'])
+sys.exit(0 if err < 1e-4 and p['reliable'] else 1)"
+printf 'sx,sy,sz,tx,ty,tz\n0,0,0,0,0,0\n1,1,1,1,1,1\n2,2,2,2,2,2\n' > "$work/line.csv"
+check "collinear landmarks" expect_error 'collinear' register "$work/moved.ply" "$work/scan.ply" \
+  -o "$work/x.json" --landmarks "$work/line.csv"
+check "no overlap" expect_error 'no overlap' register "$work/moved.ply" "$work/scan.ply" \
+  -o "$work/x.json" --max-distance 0.001
 
 # Bad input: one line naming the file or the step.
 check "unknown method" expect_error '--smooth gauss: unknown smoothing method "gauss"' mesh "$work/xyz.tiff" \

@@ -16,7 +16,7 @@ expect_error() {  # expect_error "message substring" ARGS...
   printf '%s' "$err" | grep -qF -- "$want" || { echo "message \"$err\" lacks \"$want\""; return 1; }
 }
 
-for sub in patterns simulate reconstruct evaluate demo calibrate calibrate-reference-plane methods; do
+for sub in patterns simulate reconstruct mesh register evaluate demo calibrate calibrate-reference-plane methods; do
   check "help $sub" bash -c "\"$fringe\" $sub --help | grep -q Usage"
 done
 

@@ -9,6 +9,7 @@ std::vector<std::unique_ptr<Command>> MakeCommands() {
   commands.push_back(MakeSimulateCommand());
   commands.push_back(MakeReconstructCommand());
   commands.push_back(MakeMeshCommand());
+  commands.push_back(MakeRegisterCommand());
   commands.push_back(MakeEvaluateCommand());
   commands.push_back(MakeCalibrateCommand());
   commands.push_back(MakeCalibrateGammaCommand());

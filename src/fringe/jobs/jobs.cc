@@ -468,11 +468,41 @@ std::string SummarizeReport(const nlohmann::json& report) {
           << r.value("gross_outlier_mm", 1.0) << " mm\n";
     }
   };
+  // Mesh output (fringe mesh, reconstruct --mesh) and poses (fringe register).
+  const auto mesh_line = [&](const nlohmann::json& r) {
+    if (r.contains("steps") && r["steps"].is_array()) {
+      for (const nlohmann::json& step : r["steps"]) {
+        s << "step         " << step.value("step", "") << " " << step.value("spec", "") << ": "
+          << step.value("vertices", 0L) << " vertices, " << step.value("triangles", 0L)
+          << " triangles, " << step.value("ms", 0.0) << " ms\n";
+      }
+    }
+    if (r.contains("output") && r["output"].is_object()) {
+      const nlohmann::json& o = r["output"];
+      s << "mesh         " << o.value("file", "") << ": " << o.value("vertices", 0L)
+        << " vertices, " << o.value("triangles", 0L) << " triangles"
+        << (o.value("closed", false) ? ", closed" : "") << "\n";
+    }
+  };
+  if (report.value("format", "") == "fringe-pose/1") {
+    const nlohmann::json& m = report["target_from_source"];
+    s << "pose         t = (" << m[0][3].get<double>() << ", " << m[1][3].get<double>() << ", "
+      << m[2][3].get<double>() << ") mm, method " << report.value("method", "") << "\n";
+    if (report.contains("fitness")) {
+      s << "fit          fitness " << report["fitness"].get<double>() << ", inlier rms "
+        << report["inlier_rmse_mm"].get<double>() * 1000.0 << " um\n";
+    }
+    if (!report.value("reliable", true))
+      s << "warning      " << report.value("message", "") << "\n";
+    return s.str();
+  }
   if (report.contains("reconstruction")) {
     line(report["reconstruction"]);
     line(report["evaluation"]);
   } else {
     line(report);
+    if (report.value("format", "") == "fringe-mesh-report/1") mesh_line(report);
+    if (report.contains("mesh")) mesh_line(report["mesh"]);
   }
   return s.str();
 }

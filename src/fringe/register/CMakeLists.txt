@@ -1,0 +1,7 @@
+# Registration of views: pairwise ICP (Open3D) with pose covariance, landmark alignment.
+# Above mesh/; the engine never links it.
+fringe_add_module(NAME register
+  SOURCES pairwise.cc
+  PUBLIC_DEPS fringe::mesh fringe::core Eigen3::Eigen
+  PRIVATE_DEPS Open3D::Open3D)
+fringe_add_test(register pairwise_test)
