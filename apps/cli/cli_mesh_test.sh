@@ -87,6 +87,17 @@ p = json.load(open('$work/pose.json')); m = np.array(p['target_from_source'])
 a = math.radians(3); moved = np.array([[math.cos(a), -math.sin(a), 0, 1.5], [math.sin(a), math.cos(a), 0, -0.5], [0, 0, 1, 0], [0, 0, 0, 1]])
 err = np.abs(m @ moved - np.eye(4)).max(); print('pose error', err, 'fitness', p['fitness'], 'reliable', p['reliable'])
 sys.exit(0 if err < 1e-4 and p['reliable'] else 1)"
+check "turned view" "$fringe" -q mesh "$work/scan.ply" -o "$work/turned.ply" --transform rx=40,ry=-120,rz=75,tx=30,ty=-20,tz=15
+check "register --global" "$fringe" -q register "$work/turned.ply" "$work/scan.ply" -o "$work/gpose.json" \
+  --global --voxel 2
+check "global pose" "$py" -c "
+import json, math, sys, numpy as np
+def rot(axis, deg):
+    a = math.radians(deg); c, s = math.cos(a), math.sin(a)
+    return {'x': np.array([[1,0,0],[0,c,-s],[0,s,c]]), 'y': np.array([[c,0,s],[0,1,0],[-s,0,c]]), 'z': np.array([[c,-s,0],[s,c,0],[0,0,1]])}[axis]
+m = np.eye(4); m[:3,:3] = rot('z',75) @ rot('y',-120) @ rot('x',40); m[:3,3] = [30,-20,15]
+p = json.load(open('$work/gpose.json')); err = np.abs(np.array(p['target_from_source']) @ m - np.eye(4)).max()
+print('global pose error', err, 'fitness', p['fitness']); sys.exit(0 if err < 1e-3 else 1)"
 printf 'sx,sy,sz,tx,ty,tz\n0,0,0,0,0,0\n1,1,1,1,1,1\n2,2,2,2,2,2\n' > "$work/line.csv"
 check "collinear landmarks" expect_error 'collinear' register "$work/moved.ply" "$work/scan.ply" \
   -o "$work/x.json" --landmarks "$work/line.csv"

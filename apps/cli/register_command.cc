@@ -38,6 +38,15 @@ class RegisterCommand : public Command {
                     "starting pose. Example: --landmarks pairs.csv")
         ->check(CLI::ExistingFile);
     sub->add_flag("--no-icp", no_icp_, "with --landmarks: the landmark alignment alone");
+    sub->add_flag("--global",
+                  job_.global_search,
+                  "no initial pose: FPFH features matched by RANSAC, then ICP. Example: "
+                  "--global --voxel 1");
+    sub->add_option("--voxel",
+                    job_.global.voxel_mm,
+                    "--global: the voxel the features are computed on, mm (about 1/50 of the "
+                    "object)")
+        ->capture_default_str();
     sub->add_option("--method", method_, "point-to-plane (default) or point-to-point")
         ->check(CLI::IsMember({"point-to-plane", "point-to-point"}))
         ->capture_default_str();

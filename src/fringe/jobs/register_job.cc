@@ -132,10 +132,23 @@ nlohmann::json RunRegisterJob(const RegisterJob& job, const ProgressCallback& pr
     report["landmarks"] = from.size();
     report["landmark_rms_mm"] = rms;
   }
+  if (job.global_search && (!job.init.empty() || !job.landmarks.empty())) {
+    FRINGE_THROW(InvalidArgumentError) << "register: --global searches without a start; drop "
+                                       << "--init / --landmarks";
+  }
   if (job.icp) {
-    if (progress) progress("ICP", 0.0);
-    const Registration r = RegisterIcp(source, target, init, job.options);
-    if (progress) progress("ICP", 1.0);
+    if (progress) progress(job.global_search ? "global registration" : "ICP", 0.0);
+    Registration r;
+    if (job.global_search) {
+      GlobalRegistrationOptions global = job.global;
+      global.icp = job.options;
+      r = RegisterGlobal(source, target, global);
+      report["voxel_mm"] = global.voxel_mm;
+    } else {
+      r = RegisterIcp(source, target, init, job.options);
+    }
+    if (progress) progress(job.global_search ? "global registration" : "ICP", 1.0);
+    report["search"] = job.global_search ? "global (FPFH + RANSAC), then ICP" : "ICP";
     report["method"] = IcpMethodName(job.options.method);
     report["kernel"] = RobustKernelName(job.options.kernel);
     report["target_from_source"] = MatrixJson(r.target_from_source.matrix());

@@ -3,6 +3,7 @@
 #pragma once
 
 #include "fringe/core/progress.h"
+#include "fringe/register/global.h"
 #include "fringe/register/pairwise.h"
 
 #include <nlohmann/json.hpp>
@@ -19,6 +20,9 @@ struct RegisterJob {
   /// their Umeyama alignment is the starting pose (it replaces `init`).
   std::filesystem::path landmarks;
   bool icp = true;  ///< false: landmarks only.
+  /// No initial pose: FPFH + RANSAC on voxels of `global.voxel_mm`, then ICP (`options`).
+  bool global_search = false;
+  GlobalRegistrationOptions global;
   IcpOptions options;
   std::filesystem::path output;  ///< fringe-pose/1 JSON to write.
 };
