@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
+#include "fringe/mesh/mesh_test_util.h"
 #include "fringe/mesh/topology.h"
 
 #include <gmock/gmock.h>
@@ -18,67 +19,11 @@
 namespace fringe {
 namespace {
 
-// An icosphere: the icosahedron (outward, counter-clockwise), its edges split `level` times
-// at their midpoints and every vertex pushed onto the sphere. #T = 20 · 4^level.
-SurfaceMesh Icosphere(double radius, int level) {
-  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-  std::vector<Eigen::Vector3d> v = {{-1, t, 0},
-                                    {1, t, 0},
-                                    {-1, -t, 0},
-                                    {1, -t, 0},
-                                    {0, -1, t},
-                                    {0, 1, t},
-                                    {0, -1, -t},
-                                    {0, 1, -t},
-                                    {t, 0, -1},
-                                    {t, 0, 1},
-                                    {-t, 0, -1},
-                                    {-t, 0, 1}};
-  std::vector<Eigen::Vector3i> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
-                                    {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                    {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
-                                    {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
-  for (Eigen::Vector3d& p : v) p.normalize();
-  for (int l = 0; l < level; ++l) {
-    std::map<std::pair<int, int>, int> midpoints;
-    const auto midpoint = [&](int a, int b) {
-      const std::pair<int, int> key(std::min(a, b), std::max(a, b));
-      auto it = midpoints.find(key);
-      if (it != midpoints.end()) return it->second;
-      v.push_back((v[a] + v[b]).normalized());
-      return midpoints[key] = static_cast<int>(v.size()) - 1;
-    };
-    std::vector<Eigen::Vector3i> next;
-    for (const Eigen::Vector3i& g : f) {
-      const int ab = midpoint(g(0), g(1)), bc = midpoint(g(1), g(2)), ca = midpoint(g(2), g(0));
-      next.emplace_back(g(0), ab, ca);
-      next.emplace_back(g(1), bc, ab);
-      next.emplace_back(g(2), ca, bc);
-      next.emplace_back(ab, bc, ca);
-    }
-    f = std::move(next);
-  }
-  SurfaceMesh mesh;
-  for (const Eigen::Vector3d& p : v) mesh.vertices.push_back((radius * p).cast<float>());
-  mesh.triangles = f;
-  return mesh;
-}
+// The shared icosphere (mesh_test_util.h). #T = 20 · 4^level.
+SurfaceMesh Icosphere(double radius, int level) { return mesh_test::IcosphereMesh(radius, level); }
 
-// An n × n vertex grid with `spacing` in the plane z = 0 from the origin, normals +z.
 SurfaceMesh Grid(int n, float spacing = 1.0f, Eigen::Vector3f origin = Eigen::Vector3f::Zero()) {
-  SurfaceMesh mesh;
-  for (int r = 0; r < n; ++r) {
-    for (int c = 0; c < n; ++c)
-      mesh.vertices.push_back(origin + spacing * Eigen::Vector3f(c, r, 0));
-  }
-  for (int r = 0; r + 1 < n; ++r) {
-    for (int c = 0; c + 1 < n; ++c) {
-      const int a = r * n + c;
-      mesh.triangles.emplace_back(a, a + 1, a + n + 1);
-      mesh.triangles.emplace_back(a, a + n + 1, a + n);
-    }
-  }
-  return mesh;
+  return mesh_test::GridMesh(n, spacing, origin);
 }
 
 // Appends `part` to `mesh` (vertices renumbered).

@@ -167,7 +167,7 @@ TEST(OrganizedTriangulationTest, FastPathEqualsGeneralPath) {
   std::mt19937 rng(17);
   std::normal_distribution<float> noise(0.0f, 0.05f);
   OrganizedMap map = MapOf(160, 120, kFocal, [&](float x, float y) {
-    const float step = x > 0.05f ? 15.0f : 0.0f;                   // a depth jump
+    const float step = x > 0.05f ? 15.0f : 0.0f;                  // a depth jump
     const float slope = y > 0.04f ? 824.0f * (y - 0.04f) : 0.0f;  // a ramp at ~70°
     return 300.0f + step + slope + noise(rng);
   });

@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/test_util.h"
+#include "fringe/mesh/mesh_test_util.h"
 #include "fringe/mesh/topology.h"
 
 #include <gmock/gmock.h>
@@ -44,52 +45,15 @@ SurfaceMesh GridMesh(
   return mesh;
 }
 
-// Icosahedron subdivided `level` times, on the sphere of radius `radius` about the origin,
+// The shared icosphere (mesh_test_util.h) of radius `radius` about the origin, each vertex
 // with radial N(0, σ²) noise. Level 4: 2562 vertices, 5120 triangles, edges ≈ 0.066 R.
 SurfaceMesh Icosphere(int level, double radius, double sigma, std::mt19937_64* rng) {
-  const double t = (1.0 + std::sqrt(5.0)) / 2.0;
-  std::vector<Eigen::Vector3d> v = {{-1, t, 0},
-                                    {1, t, 0},
-                                    {-1, -t, 0},
-                                    {1, -t, 0},
-                                    {0, -1, t},
-                                    {0, 1, t},
-                                    {0, -1, -t},
-                                    {0, 1, -t},
-                                    {t, 0, -1},
-                                    {t, 0, 1},
-                                    {-t, 0, -1},
-                                    {-t, 0, 1}};
-  std::vector<Eigen::Vector3i> f = {{0, 11, 5}, {0, 5, 1},  {0, 1, 7},   {0, 7, 10}, {0, 10, 11},
-                                    {1, 5, 9},  {5, 11, 4}, {11, 10, 2}, {10, 7, 6}, {7, 1, 8},
-                                    {3, 9, 4},  {3, 4, 2},  {3, 2, 6},   {3, 6, 8},  {3, 8, 9},
-                                    {4, 9, 5},  {2, 4, 11}, {6, 2, 10},  {8, 6, 7},  {9, 8, 1}};
-  for (Eigen::Vector3d& p : v) p.normalize();
-  for (int l = 0; l < level; ++l) {
-    std::map<std::pair<int, int>, int> midpoint;
-    auto mid = [&](int a, int b) {
-      const auto key = std::minmax(a, b);
-      auto it = midpoint.find(key);
-      if (it != midpoint.end()) return it->second;
-      v.push_back((v[a] + v[b]).normalized());
-      return midpoint[key] = static_cast<int>(v.size()) - 1;
-    };
-    std::vector<Eigen::Vector3i> next;
-    for (const Eigen::Vector3i& tri : f) {
-      const int ab = mid(tri(0), tri(1)), bc = mid(tri(1), tri(2)), ca = mid(tri(2), tri(0));
-      next.emplace_back(tri(0), ab, ca);
-      next.emplace_back(tri(1), bc, ab);
-      next.emplace_back(tri(2), ca, bc);
-      next.emplace_back(ab, bc, ca);
-    }
-    f = std::move(next);
-  }
+  std::vector<Eigen::Vector3d> unit;
+  SurfaceMesh mesh = mesh_test::IcosphereMesh(1.0, level, Eigen::Vector3d::Zero(), &unit);
   std::normal_distribution<double> noise(0.0, sigma);
-  SurfaceMesh mesh;
-  for (const Eigen::Vector3d& p : v) {
-    mesh.vertices.push_back((p * (radius + (sigma > 0.0 ? noise(*rng) : 0.0))).cast<float>());
+  for (std::size_t i = 0; i < unit.size(); ++i) {
+    mesh.vertices[i] = (unit[i] * (radius + (sigma > 0.0 ? noise(*rng) : 0.0))).cast<float>();
   }
-  mesh.triangles = f;
   return mesh;
 }
 

@@ -1,6 +1,7 @@
 #include "fringe/mesh/surface_mesh.h"
 
 #include "fringe/core/error.h"
+#include "fringe/mesh/mesh_test_util.h"
 #include "fringe/mesh/topology.h"
 
 #include <gmock/gmock.h>
@@ -21,21 +22,7 @@ SurfaceMesh Tetrahedron() {
   return mesh;
 }
 
-// An n × n vertex grid in the plane z = 0, two triangles per cell, normals +z.
-SurfaceMesh Grid(int n) {
-  SurfaceMesh mesh;
-  for (int r = 0; r < n; ++r) {
-    for (int c = 0; c < n; ++c) mesh.vertices.emplace_back(c, r, 0.0f);
-  }
-  for (int r = 0; r + 1 < n; ++r) {
-    for (int c = 0; c + 1 < n; ++c) {
-      const int a = r * n + c;
-      mesh.triangles.emplace_back(a, a + 1, a + n + 1);
-      mesh.triangles.emplace_back(a, a + n + 1, a + n);
-    }
-  }
-  return mesh;
-}
+SurfaceMesh Grid(int n) { return mesh_test::GridMesh(n); }
 
 TEST(SurfaceMeshTest, ValidityNamesWhatIsWrong) {
   std::string why;
