@@ -5,16 +5,6 @@
 set -u
 fringe="$1"
 source "$(dirname "$0")/../../tests/lib/check.sh"
-expect_error() {  # expect_error "message substring" ARGS...
-  local want="$1"
-  shift
-  local err rc
-  err=$("$fringe" -q "$@" 2>&1 >/dev/null)
-  rc=$?
-  [ "$rc" -eq 2 ] || { echo "exit $rc (expected 2) for: $*"; return 1; }
-  [ "$(printf '%s\n' "$err" | wc -l)" -eq 1 ] || { echo "more than one line: $err"; return 1; }
-  printf '%s' "$err" | grep -qF -- "$want" || { echo "message \"$err\" lacks \"$want\""; return 1; }
-}
 
 for sub in patterns simulate reconstruct mesh register evaluate demo calibrate calibrate-reference-plane methods; do
   check "help $sub" bash -c "\"$fringe\" $sub --help | grep -q Usage"
