@@ -26,6 +26,12 @@ Eigen::Vector3d Normal(double x, double y) {
   return Eigen::Vector3d(-hx, -hy, 1.0).normalized();
 }
 
+// A texture painted on the surface: grey stripes that vary in both directions.
+Rgb8 Colour(double x, double y) {
+  const auto v = static_cast<uint8_t>(128.0 + 100.0 * std::sin(x / 1.3) * std::cos(y / 1.7));
+  return Rgb8(v, v, v);
+}
+
 // The surface sampled on a grid of pitch h over [x0, x0 + w] × [y0, y0 + w], offset by
 // (dx, dy) of a pitch, with exact normals, optional noise along z; then moved by `pose`.
 SurfaceMesh Sample(double x0,
@@ -44,6 +50,7 @@ SurfaceMesh Sample(double x0,
       const double z = Height(x, y) + (sigma > 0.0 ? noise(rng) : 0.0);
       cloud.vertices.push_back((pose * Eigen::Vector3d(x, y, z)).cast<float>());
       cloud.normals.push_back((pose.linear() * Normal(x, y)).cast<float>());
+      cloud.colors.push_back(Colour(x, y));
     }
   }
   return cloud;
@@ -74,7 +81,8 @@ const Eigen::Isometry3d kTruth = Pose(2.0, -1.5, 3.0, Eigen::Vector3d(1.2, -0.8,
 TEST(IcpTest, IdenticalSamplingIsRecoveredExactly) {
   const SurfaceMesh target = Sample(-20, -20, 40, 0.4, 0.0, Eigen::Isometry3d::Identity());
   const SurfaceMesh source = Sample(-20, -20, 40, 0.4, 0.0, kTruth.inverse());
-  for (IcpMethod method : {IcpMethod::kPointToPoint, IcpMethod::kPointToPlane}) {
+  for (IcpMethod method :
+       {IcpMethod::kPointToPoint, IcpMethod::kPointToPlane, IcpMethod::kFiltered}) {
     IcpOptions options;
     options.method = method;
     options.max_iterations = 500;
@@ -97,15 +105,64 @@ TEST(IcpTest, IdenticalSamplingIsRecoveredExactly) {
 TEST(IcpTest, DifferentSamplingAddsNoBias) {
   const SurfaceMesh target = Sample(-20, -20, 40, 0.4, 0.0, Eigen::Isometry3d::Identity());
   const SurfaceMesh source = Sample(-15, -15, 35, 0.4, 0.5, kTruth.inverse());
+  for (IcpMethod method : {IcpMethod::kPointToPlane, IcpMethod::kFiltered, IcpMethod::kColored}) {
+    IcpOptions options;
+    options.method = method;
+    options.max_iterations = 200;
+    const Registration r = RegisterIcp(source, target, Eigen::Isometry3d::Identity(), options);
+    const double angle = AngleDeg(r.target_from_source, kTruth);
+    const double shift = (r.target_from_source.translation() - kTruth.translation()).norm();
+    std::printf("different sampling, %s: %.2e deg, %.2e mm, rmse %.2e mm\n",
+                std::string(IcpMethodName(method)).c_str(),
+                angle,
+                shift,
+                r.inlier_rmse_mm);
+    SCOPED_TRACE(std::string(IcpMethodName(method)));
+    // Geometric methods: the chord error of the sampling only. Coloured ICP also fits the
+    // colour of a linearly interpolated texture sampled at 0.4 mm, whose error is the same
+    // order as the chord error here.
+    const double tolerance = method == IcpMethod::kColored ? 5e-3 : 1e-3;
+    EXPECT_LT(angle, tolerance);
+    EXPECT_LT(shift, tolerance);
+    EXPECT_TRUE(r.reliable) << r.message;
+  }
+}
+
+// A plane slides on itself under geometric ICP: the texture pins it. The plane z = 100 with
+// the striped texture, the source shifted 0.6 mm in x and 0.4 mm in y.
+TEST(IcpTest, ColoredIcpPinsAPlaneByItsTexture) {
+  const auto plane = [](double offset_x, double offset_y) {
+    SurfaceMesh cloud;
+    for (double y = -15; y <= 15; y += 0.25) {
+      for (double x = -15; x <= 15; x += 0.25) {
+        cloud.vertices.emplace_back(static_cast<float>(x), static_cast<float>(y), 100.0f);
+        cloud.normals.emplace_back(0.0f, 0.0f, -1.0f);
+        cloud.colors.push_back(Colour(x + offset_x, y + offset_y));
+      }
+    }
+    return cloud;
+  };
+  const SurfaceMesh target = plane(0.0, 0.0);
+  // Source point (x, y) shows the target's colour at (x + 0.6, y + 0.4): truth moves by that.
+  const SurfaceMesh source = plane(0.6, 0.4);
   IcpOptions options;
-  options.max_iterations = 200;
-  const Registration r = RegisterIcp(source, target, Eigen::Isometry3d::Identity(), options);
-  const double angle = AngleDeg(r.target_from_source, kTruth);
-  const double shift = (r.target_from_source.translation() - kTruth.translation()).norm();
-  std::printf(
-      "different sampling: %.2e deg, %.2e mm, rmse %.2e mm\n", angle, shift, r.inlier_rmse_mm);
-  EXPECT_LT(angle, 1e-3);
-  EXPECT_LT(shift, 1e-3);
+  options.max_iterations = 100;
+  options.max_correspondence_mm = 1.0;
+  const Registration geometric =
+      RegisterIcp(source, target, Eigen::Isometry3d::Identity(), options);
+  EXPECT_FALSE(geometric.reliable);  // the plane does not pin x, y and the rotation about z
+  options.method = IcpMethod::kColored;
+  const Registration colored = RegisterIcp(source, target, Eigen::Isometry3d::Identity(), options);
+  const Eigen::Vector3d t = colored.target_from_source.translation();
+  std::printf("coloured ICP on a textured plane: t = (%.4f, %.4f, %.4f) mm\n", t.x(), t.y(), t.z());
+  // The texture's stripes are 1.3-1.7 mm wide: a tenth of that is a clear lock.
+  EXPECT_NEAR(t.x(), 0.6, 0.02);
+  EXPECT_NEAR(t.y(), 0.4, 0.02);
+  SurfaceMesh grey = source;
+  grey.colors.clear();
+  EXPECT_THAT([&] { RegisterIcp(grey, target, Eigen::Isometry3d::Identity(), options); },
+              ThrowsMessage<InvalidArgumentError>(
+                  "registration: coloured ICP needs colours on both views (the source has none)"));
 }
 
 // With noise on the source (σ = 0.02 mm, 20 seeds) against an exact target (a reference
@@ -145,6 +202,7 @@ TEST(IcpTest, RobustKernelIgnoresGrossOutliers) {
   }
   IcpOptions options;
   options.max_iterations = 200;
+  options.refinement_stages = 0;  // the cut gate would leave the outliers out too
   const Registration plain = RegisterIcp(source, target, Eigen::Isometry3d::Identity(), options);
   options.kernel = RobustKernel::kTukey;
   options.kernel_scale_mm = 0.1;
@@ -155,6 +213,51 @@ TEST(IcpTest, RobustKernelIgnoresGrossOutliers) {
   std::printf("5 %% outliers: L2 %.4f mm, Tukey %.6f mm\n", plain_shift, robust_shift);
   EXPECT_GT(plain_shift, 0.01);    // least squares is pulled by the outliers
   EXPECT_LT(robust_shift, 0.002);  // Tukey gives them no weight
+  // The filtered variant's adaptive gate (3 robust σ of the residuals) drops them too, and so
+  // does the coarse-to-fine cut of the gate.
+  options.kernel = RobustKernel::kNone;
+  options.refinement_stages = 3;
+  const Registration staged = RegisterIcp(source, target, Eigen::Isometry3d::Identity(), options);
+  EXPECT_LT((staged.target_from_source.translation() - kTruth.translation()).norm(), 0.002);
+  options.method = IcpMethod::kFiltered;
+  const Registration filtered = RegisterIcp(source, target, Eigen::Isometry3d::Identity(), options);
+  const double filtered_shift =
+      (filtered.target_from_source.translation() - kTruth.translation()).norm();
+  std::printf(
+      "5 %% outliers: filtered %.6f mm in %d iterations\n", filtered_shift, filtered.iterations);
+  EXPECT_LT(filtered_shift, 0.002);
+  EXPECT_TRUE(filtered.converged);
+}
+
+// The filtered variant's point tests: a crease (a roof ridge) has high surface variation at
+// its points, which are left out; pairs whose normals disagree by more than the limit never
+// form (the source's normals flipped: no pair, so the registration says so).
+TEST(IcpTest, FilteredIcpRejectsCreasePointsAndIncompatibleNormals) {
+  SurfaceMesh roof;
+  for (double y = -10; y <= 10; y += 0.5) {
+    for (double x = -10; x <= 10; x += 0.5) {
+      const double z = 100.0 + std::abs(x) + 0.01 * y * y;
+      roof.vertices.emplace_back(
+          static_cast<float>(x), static_cast<float>(y), static_cast<float>(z));
+      roof.normals.push_back(
+          Eigen::Vector3d(x > 0 ? 1.0 : -1.0, 0.02 * y, -1.0).normalized().cast<float>());
+    }
+  }
+  IcpOptions options;
+  options.method = IcpMethod::kFiltered;
+  const Registration r = RegisterIcp(roof, roof, Eigen::Isometry3d::Identity(), options);
+  const long points = static_cast<long>(roof.vertices.size());
+  // A 90° ridge: its column x = 0 and the two on each side, whose 20 neighbours (~1.2 mm)
+  // straddle it, have a surface variation above 0.05 (about 3 of the 41 columns go); the
+  // faces, planar, are kept.
+  std::printf("crease: %ld of %ld points selected\n", r.selected_points, points);
+  EXPECT_LE(r.selected_points, points - 2 * 41);
+  EXPECT_GE(r.selected_points, points - 5 * 41);
+  SurfaceMesh flipped = roof;
+  for (Eigen::Vector3f& n : flipped.normals) n = -n;
+  const Registration none = RegisterIcp(flipped, roof, Eigen::Isometry3d::Identity(), options);
+  EXPECT_FALSE(none.reliable);
+  EXPECT_EQ(none.correspondences, 0);
 }
 
 TEST(IcpTest, NoOverlapAndBadOptionsAreErrors) {
@@ -171,7 +274,8 @@ TEST(IcpTest, NoOverlapAndBadOptionsAreErrors) {
               ThrowsMessage<InvalidArgumentError>("registration source: no vertices"));
   EXPECT_THAT([] { ParseIcpMethod("plane"); },
               ThrowsMessage<InvalidArgumentError>(
-                  "unknown ICP method \"plane\" (expected one of point-to-point, point-to-plane)"));
+                  "unknown ICP method \"plane\" (expected one of point-to-point, point-to-plane, "
+                  "colored, filtered)"));
   // Little overlap: flagged, not silent.
   const SurfaceMesh edge = Sample(19, -20, 40, 0.5, 0.0, Eigen::Isometry3d::Identity());
   const Registration r = RegisterIcp(edge, target, Eigen::Isometry3d::Identity());
