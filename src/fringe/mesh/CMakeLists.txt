@@ -3,16 +3,18 @@
 # which the engine (phase -> ... -> pipeline) never does.
 fringe_add_module(NAME mesh
   SOURCES surface_mesh.cc topology.cc open3d_convert.cc organized.cc outliers.cc
-    operations.cc holes.cc section.cc
+    operations.cc holes.cc section.cc distance.cc render.cc
     smooth.cc smooth_mesh.cc smooth_depth.cc
     mesh_io.cc mesh_io_ply.cc mesh_io_obj.cc mesh_io_stl.cc
   PUBLIC_DEPS fringe::core Eigen3::Eigen opencv_core
-  PRIVATE_DEPS Open3D::Open3D TBB::tbb opencv_imgcodecs)
+  PRIVATE_DEPS Open3D::Open3D TBB::tbb opencv_imgcodecs opencv_imgproc)
 fringe_add_test(mesh surface_mesh_test)
 fringe_add_test(mesh organized_test)
 fringe_add_test(mesh outliers_test)
 fringe_add_test(mesh operations_test)
 fringe_add_test(mesh section_test)
+fringe_add_test(mesh distance_test)
+fringe_add_test(mesh render_test)
 fringe_add_test(mesh smooth_test)
 fringe_add_test(mesh mesh_io_test opencv_imgcodecs)
 if(FRINGE_BUILD_TESTS)

@@ -198,6 +198,65 @@ TriangleMesh MakeSphereMesh(double radius_mm, int min_triangles) {
   return mesh;
 }
 
+TriangleMesh MakeRadialMesh(const std::function<double(const Eigen::Vector3d&)>& radius_mm,
+                            int min_triangles) {
+  TriangleMesh mesh = MakeSphereMesh(1.0, min_triangles);
+  for (Eigen::Vector3f& v : mesh.vertices) {
+    const Eigen::Vector3d d = v.cast<double>().normalized();
+    const double r = radius_mm(d);
+    if (!std::isfinite(r) || !(r > 0.0)) {
+      FRINGE_THROW(InvalidArgumentError)
+          << "radial mesh: radius " << r << " at direction (" << d.x() << ", " << d.y() << ", "
+          << d.z() << "); expected finite and > 0";
+    }
+    v = (r * d).cast<float>();
+  }
+  mesh.ComputeVertexNormals();
+  return mesh;
+}
+
+namespace {
+
+// exp(−|p − c|²/(2 s²)) on the unit sphere's directions, for smooth bumps.
+double Bump(const Eigen::Vector3d& d, const Eigen::Vector3d& centre, double width) {
+  return std::exp(-(d - centre.normalized()).squaredNorm() / (2.0 * width * width));
+}
+
+}  // namespace
+
+double MolarRadiusMm(const Eigen::Vector3d& d) {
+  // An ellipsoid 5.5 × 7 × 5 mm (semi-axes x, y, z), the root (y < 0) tapered.
+  const double taper = d.y() < 0.0 ? 1.0 - 0.35 * d.y() * d.y() : 1.0;
+  const double ex = 5.5 * taper, ey = 7.0, ez = 5.0 * taper;
+  double r = 1.0 / std::sqrt(d.x() * d.x() / (ex * ex) + d.y() * d.y() / (ey * ey) +
+                             d.z() * d.z() / (ez * ez));
+  // Crown (y > 0): four cusps, a mesio-distal fissure between them, a waist (the
+  // cemento-enamel junction) below the crown's widest part.
+  const double cusps = Bump(d, {0.45, 1.0, 0.4}, 0.22) + Bump(d, {-0.45, 1.0, 0.4}, 0.22) +
+                       0.9 * Bump(d, {0.45, 1.0, -0.4}, 0.22) +
+                       0.8 * Bump(d, {-0.45, 1.0, -0.4}, 0.22);
+  const double fissure = Bump(d, {0.0, 1.0, 0.0}, 0.12) + 0.6 * Bump(d, {0.0, 1.0, 0.35}, 0.1) +
+                         0.6 * Bump(d, {0.0, 1.0, -0.35}, 0.1);
+  r += 1.0 * cusps - 0.9 * fissure;
+  r -= 0.5 * std::exp(-std::pow((d.y() + 0.05) / 0.12, 2.0));  // the waist
+  return r;
+}
+
+double HeadRadiusMm(const Eigen::Vector3d& d) {
+  const double ex = 70.0, ey = 90.0, ez = 85.0;
+  double r = 1.0 / std::sqrt(d.x() * d.x() / (ex * ex) + d.y() * d.y() / (ey * ey) +
+                             d.z() * d.z() / (ez * ez));
+  // The face looks towards −z; y is up.
+  r += 22.0 * Bump(d, {0.0, -0.05, -1.0}, 0.09);  // nose
+  r += 8.0 * Bump(d, {0.0, -0.25, -1.0}, 0.08);   // tip of the upper lip
+  r += 6.0 * Bump(d, {0.0, -0.55, -1.0}, 0.12);   // chin
+  r += 5.0 * Bump(d, {0.3, 0.25, -1.0}, 0.10) + 5.0 * Bump(d, {-0.3, 0.25, -1.0}, 0.10);  // brows
+  r -= 7.0 * Bump(d, {0.3, 0.12, -1.0}, 0.08) + 7.0 * Bump(d, {-0.3, 0.12, -1.0}, 0.08);  // eyes
+  r += 6.0 * Bump(d, {0.55, -0.15, -1.0}, 0.15) + 6.0 * Bump(d, {-0.55, -0.15, -1.0}, 0.15);
+  r += 12.0 * Bump(d, {1.0, 0.0, 0.1}, 0.1) + 12.0 * Bump(d, {-1.0, 0.0, 0.1}, 0.1);  // ears
+  return r;
+}
+
 TriangleMesh MakeHeightFieldMesh(const std::function<double(double, double)>& height_mm,
                                  double x0,
                                  double x1,

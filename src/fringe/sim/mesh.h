@@ -46,6 +46,22 @@ void WriteMeshPly(const TriangleMesh& mesh, const std::filesystem::path& path);
 /// (>= 8), smooth vertex normals.
 TriangleMesh MakeSphereMesh(double radius_mm, int min_triangles);
 
+/// A closed star-shaped surface: the UV sphere of MakeSphereMesh with each vertex moved to
+/// radius_mm(d)·d along its unit direction d (object frame); area-weighted normals. Throws
+/// InvalidArgumentError when the radius is not finite and > 0 at a vertex.
+TriangleMesh MakeRadialMesh(const std::function<double(const Eigen::Vector3d&)>& radius_mm,
+                            int min_triangles);
+
+/// Radius (mm) of a closed molar along the unit direction d (object frame, y up towards the
+/// crown): an 11 × 10 mm crown, 7 mm tall, with four cusps and a central fissure on a tapered
+/// root stump, 14 mm overall. The built-in "tooth-360" scene meshes it.
+double MolarRadiusMm(const Eigen::Vector3d& direction);
+
+/// Radius (mm) of a closed head along d (y up, the face towards −z): a 140 × 180 × 170 mm
+/// head with a nose, brows, eye sockets, cheeks, lips, chin and ears. The built-in
+/// "head-360" scene meshes it.
+double HeadRadiusMm(const Eigen::Vector3d& direction);
+
 /// The surface (x, y, −height(x, y)) over [x0, x1] × [y0, y1] on an nx × ny vertex grid (>= 2
 /// each): `height` is measured towards a camera looking along +z, and the triangles face −z
 /// (towards that camera). Smooth vertex normals; uvs = the grid position in [0, 1]. Throws

@@ -243,8 +243,13 @@ void WriteSceneJson(const Scene& scene, const std::filesystem::path& path);
 
 /// The names MakeBuiltInScene knows: "demo", "sphere", "plane", "ball-bar", "jig",
 /// "half-sphere", "half-sphere-collimated", "vdi-sphere", "vdi-ball-bar", "vdi-plate",
-/// "tooth", "face", "steps".
+/// "tooth", "face", "steps", "tooth-360", "head-360".
 std::vector<std::string> BuiltInSceneNames();
+
+/// The tilt of the closed objects of "tooth-360" and "head-360" and of the default turntable
+/// axis (sim/multiview.h) towards the camera, degrees: the camera sees their tops at this
+/// elevation.
+inline constexpr double kTurntableElevationDeg = 20.0;
 
 /// One line per built-in scene: "name: description" (for `--list-scenes`).
 std::vector<std::string> BuiltInSceneDescriptions();

@@ -280,6 +280,55 @@ bool MakeExtendedScene(const std::string& name, Scene* scene) {
     scene->objects.push_back(MakeMeshObject("face", mesh, Eigen::Vector3d(0.0, 0.0, 560.0)));
     return true;
   }
+  if (name == "tooth-360" || name == "head-360") {
+    // Closed objects for multi-view scanning (sim/multiview.h): the object's up (its +y)
+    // along the default turntable axis, tilted kTurntableElevationDeg towards the camera,
+    // and its front (−z) facing the camera.
+    const double e = kTurntableElevationDeg * std::numbers::pi / 180.0;
+    const Eigen::Matrix3d upright =
+        Eigen::AngleAxisd(e, Eigen::Vector3d::UnitX()).toRotationMatrix() *
+        Eigen::Vector3d(-1.0, -1.0, 1.0).asDiagonal();
+    const bool tooth = name == "tooth-360";
+    const Eigen::Vector3d centre(0.0, 0.0, tooth ? 36.0 : 620.0);
+    if (tooth) {
+      // The intraoral rig of "tooth" aimed further out: ≈ 23 × 17 mm at 36 mm.
+      scene->calibration = AimedCalibration(640,
+                                            480,
+                                            1000.0,
+                                            {-0.08, 0.03, 0.0, 0.0, 0.0},
+                                            640,
+                                            400,
+                                            700.0,
+                                            {-0.04, 0.01, 0.0, 0.0, 0.0},
+                                            Eigen::Vector3d(8.0, 0.0, 0.0),
+                                            centre);
+    } else {
+      // The "face" rig aimed at the head: ≈ 300 × 240 mm at 620 mm.
+      scene->calibration = AimedCalibration(1280,
+                                            1024,
+                                            2600.0,
+                                            {-0.05, 0.02, 0.0005, -0.0003, 0.0},
+                                            1280,
+                                            800,
+                                            1900.0,
+                                            {-0.03, 0.01, 0.0002, 0.0001, 0.0},
+                                            Eigen::Vector3d(170.0, 0.0, 0.0),
+                                            centre);
+    }
+    PhysicalDefaults(scene);
+    scene->illumination.reference_distance_mm = centre.z();
+    auto mesh = std::make_shared<TriangleMesh>(tooth ? MakeRadialMesh(MolarRadiusMm, 200000)
+                                                     : MakeRadialMesh(HeadRadiusMm, 400000));
+    Primitive object = MakeMeshObject(tooth ? "molar" : "head", mesh, centre);
+    object.rotation = upright;
+    if (tooth) {
+      object.albedo = 0.7;
+      object.specular = 0.05;
+      object.shininess = 30.0;
+    }
+    scene->objects.push_back(object);
+    return true;
+  }
   if (name == "steps") {
     scene->calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 345.0));
     PhysicalDefaults(scene);
@@ -311,7 +360,9 @@ std::vector<std::string> BuiltInSceneNames() {
           "vdi-plate",
           "tooth",
           "face",
-          "steps"};
+          "steps",
+          "tooth-360",
+          "head-360"};
 }
 
 std::vector<std::string> BuiltInSceneDescriptions() {
@@ -332,7 +383,11 @@ std::vector<std::string> BuiltInSceneDescriptions() {
       "tooth: tooth-like crown mesh (10 x 11 x 7 mm) at 20-28 mm, 640x480 camera, "
       "physical sensor",
       "face: face-like freeform mesh (150 x 200 mm head) at 480-560 mm, 1280x1024 camera",
-      "steps: four blocks 2, 5, 10, 20 mm high on a plane at 350 mm (height discontinuities)"};
+      "steps: four blocks 2, 5, 10, 20 mm high on a plane at 350 mm (height discontinuities)",
+      "tooth-360: closed molar (11 x 14 x 10 mm, crown with four cusps) at 36 mm for turntable "
+      "scans, 640x480 camera",
+      "head-360: closed head (140 x 180 x 170 mm, face, ears) at 620 mm for turntable scans, "
+      "1280x1024 camera"};
 }
 
 Scene MakeBuiltInScene(const std::string& name) {

@@ -1,0 +1,40 @@
+// Distances from points to a reference surface: how far a merged model or a scan lies from
+// the ground-truth mesh (or from a CAD model), for deviation maps and accuracy figures.
+#pragma once
+
+#include "fringe/mesh/surface_mesh.h"
+
+#include <Eigen/Core>
+
+#include <span>
+#include <string>
+#include <vector>
+
+namespace fringe {
+
+/// Signed distance of each point (#P, mm) to the closest point of `reference` (its
+/// triangles; Open3D's RaycastingScene on Embree): positive on the side the reference faces
+/// (its outward side for a closed mesh with counter-clockwise triangles seen from outside),
+/// the sign taken from the reference's vertex normals interpolated at the closest point (face
+/// normals when it has none), which keeps it right at edges and vertices of smooth surfaces.
+/// Points near the surface cost a few µs each. Throws InvalidArgumentError when the reference
+/// has no triangles or is not valid, or a point is not finite ("distances: point 3 is not
+/// finite").
+std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points,
+                                         const SurfaceMesh& reference);
+
+/// Summary of signed distances (mm).
+struct DistanceSummary {
+  long count = 0;
+  double mean_mm = 0.0;     ///< signed mean: a bias (inflated or shrunk surface).
+  double rms_mm = 0.0;      ///< root mean square of the signed distances.
+  double std_mm = 0.0;      ///< standard deviation about the mean.
+  double p95_abs_mm = 0.0;  ///< 95th percentile of |d|.
+  double max_abs_mm = 0.0;
+  /// "12345 points: mean +0.0012 mm, RMS 0.0120 mm, σ 0.0119 mm, |d| 95 % 0.024 mm, max
+  /// 0.081 mm".
+  std::string BriefReport() const;
+};
+DistanceSummary SummarizeDistances(std::span<const float> distances_mm);
+
+}  // namespace fringe
