@@ -144,6 +144,7 @@ SurfaceMesh MergePoisson(std::span<const MergeView> views,
   const auto start = Clock::now();
   Progress stage(progress, "Poisson reconstruction", 1);
   PoissonResult result = ReconstructPoisson(points, options.poisson);
+  if (points.colors.empty()) result.mesh.colors.clear();  // Open3D gives zeros otherwise.
   stage.Advance();
   out.poisson_ms = MillisecondsSince(start);
   out.vertices = static_cast<long>(result.mesh.VertexCount());

@@ -196,6 +196,7 @@ struct PreparedView {
   Eigen::Matrix3f view_from_world_rotation;
   Eigen::Vector3f view_from_world_translation;
   Eigen::Vector3f viewpoint;  // C, view frame.
+  float inv_focal = 1.0f;     // 1 / sqrt(fx fy): pixel footprint per mm of range.
   const PinholeModel* camera = nullptr;
 };
 
@@ -248,6 +249,7 @@ PreparedView PrepareView(const MergeView& view,
   p.view_from_world_rotation = view_from_world.linear().cast<float>();
   p.view_from_world_translation = view_from_world.translation().cast<float>();
   p.viewpoint = view.view.viewpoint;
+  p.inv_focal = static_cast<float>(1.0 / std::sqrt(view.camera.K(0, 0) * view.camera.K(1, 1)));
   const cv::Mat usable = merge_internal::MergeablePixels(view);
   p.range.create(p.height, p.width);
   const bool weighted = !view.sigma.empty() && reference_sigma_mm > 0.0;
@@ -301,8 +303,15 @@ struct Reading {
 // Bilinear sampling does not fall back to the nearest pixel next to a hole or a silhouette:
 // there the range changes by up to footprint / cos θ per pixel, and a half-pixel offset put
 // vertices of the noise-free test sphere 0.13 mm off (0.005 mm without the fallback).
+// Neighbouring pixels of one surface differ in range by footprint · tan θ (θ between ray and
+// normal), diagonal ones by √2 times that; bilinear reading accepts up to θ = 80° (the edge
+// test of mesh/organized.h: 1 / cos 80° ≈ 5.8 footprints) and treats larger steps as depth
+// edges. A surface steeper than that in one view is read from the others.
+const float kMaxSpreadFootprints =
+    static_cast<float>(std::sqrt(2.0) * std::tan(80.0 * M_PI / 180.0));
+
 inline bool Read(
-    const PreparedView& p, float u, float v, bool bilinear, float max_spread, Reading* out) {
+    const PreparedView& p, float u, float v, bool bilinear, float truncation, Reading* out) {
   if (!(u >= -0.5f && v >= -0.5f && u < p.width - 0.5f && v < p.height - 0.5f)) return false;
   if (bilinear) {
     const float x0f = std::floor(u);
@@ -317,7 +326,7 @@ inline bool Read(
       const float hi = std::max(std::max(r00, r01), std::max(r10, r11));
       // A neighbour that is not usable (NaN) makes the sum NaN and falls through to nearest.
       const float sum = r00 + r01 + r10 + r11;
-      if (sum == sum && hi - lo < max_spread) {
+      if (sum == sum && hi - lo < std::max(truncation, kMaxSpreadFootprints * lo * p.inv_focal)) {
         const float ax = u - x0f, ay = v - y0f;
         const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay);
         const float w10 = (1 - ax) * ay, w11 = ax * ay;

@@ -85,7 +85,7 @@ struct TsdfOptions {
   /// along its normal. false: the plain distance along the ray (Curless & Levoy, Open3D), which
   /// a grazing view overstates by 1 / cos θ: its clamped +1 in front of the surface and its
   /// missing values behind it pull the fused zero crossing outwards where head-on and
-  /// grazing views meet (0.28 mm on the test sphere at voxel 0.33 mm, against 0.1 mm).
+  /// grazing views meet (max 0.13 mm on the test sphere at voxel 0.33 mm, against 0.022 mm).
   bool normal_distance = true;
   /// Average the views' textures into vertex colours (views without a texture add none).
   bool colors = true;
