@@ -255,12 +255,17 @@ TEST(MergeTsdf, InverseVarianceWeightsSuppressANoisyView) {
   // The law: the inverse-variance weighted mean of observations with variances σ_i² has the
   // least variance, 1 / Σ σ_i⁻², here ≈ the good views' alone, while equal weights give
   // Σ σ_i² / n², dominated by the noisy view (for two views (0.2² + 0.02²) / 4: 0.1 mm RMS
-  // against 0.02 mm). Measured near view 0's axis: weighted 0.011 mm, unweighted 0.049 mm.
+  // against 0.02 mm). Weight 0.01 against 1 + 1 of the good neighbours moves the fused value
+  // by < 1 % of view 0's error, so the result is that of the good views alone. Measured near
+  // view 0's axis: weighted 0.0082 mm, good views alone 0.0082 mm, equal weights 0.044 mm.
   const std::vector<MergeView> good_only(weighted.begin() + 1, weighted.end());
   const SphereError excluded =
       ErrorToSphere(kScene, VerticesNear(MergeTsdf(good_only, options), axis, 40));
   EXPECT_LT(with.rms_mm, 0.5 * without.rms_mm);
-  EXPECT_LT(with.rms_mm, 0.02);
+  EXPECT_NEAR(with.rms_mm, excluded.rms_mm, 0.1 * excluded.rms_mm);
+  RecordProperty("weighted_rms_mm", std::to_string(with.rms_mm));
+  RecordProperty("good_views_rms_mm", std::to_string(excluded.rms_mm));
+  RecordProperty("equal_weights_rms_mm", std::to_string(without.rms_mm));
 }
 
 // ---------------------------------------------------------------------------------------------
