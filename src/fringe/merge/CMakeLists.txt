@@ -12,5 +12,5 @@ if(FRINGE_BUILD_BENCHMARKS)
   # beside the module, so that bench/CMakeLists.txt needs no entry for them.
   fringe_add_benchmark(merge_benchmark ${PROJECT_SOURCE_DIR}/bench/merge_benchmark.cc fringe::merge)
   add_executable(merge_tool ${PROJECT_SOURCE_DIR}/bench/merge_tool.cc)
-  target_link_libraries(merge_tool PRIVATE fringe::merge opencv_imgcodecs)
+  target_link_libraries(merge_tool PRIVATE fringe::merge opencv_imgcodecs nlohmann_json::nlohmann_json TBB::tbb)
 endif()

@@ -138,6 +138,45 @@ inline std::vector<MergeView> SphereViews(const SphereScene& scene,
   return views;
 }
 
+/// A benchmark scene in one camera's frame (the world frame): a sphere of radius R (mm)
+/// centred at (0, 0, z_sphere) in front of the plane z = z_plane + slope · x that fills the
+/// rest of the image. Every pixel is valid; the sphere's silhouette is a depth edge.
+struct PlaneAndSphere {
+  int width = 1280;
+  int height = 1024;
+  double focal_px = 2400.0;
+  double radius_mm = 60.0;
+  double sphere_z_mm = 400.0;
+  double plane_z_mm = 480.0;
+  double plane_slope = 0.1;
+};
+
+inline MergeView PlaneAndSphereView(const PlaneAndSphere& scene) {
+  MergeView view;
+  view.camera.width = scene.width;
+  view.camera.height = scene.height;
+  view.camera.K << scene.focal_px, 0, 0.5 * (scene.width - 1), 0, scene.focal_px,
+      0.5 * (scene.height - 1), 0, 0, 1;
+  view.map.xyz.create(scene.height, scene.width, CV_32FC3);
+  const Eigen::Vector3d centre(0, 0, scene.sphere_z_mm);
+  for (int r = 0; r < scene.height; ++r) {
+    for (int c = 0; c < scene.width; ++c) {
+      const Eigen::Vector3d ray = view.camera.Ray({double(c), double(r)});  // (x, y, 1)
+      const Eigen::Vector3d d = ray.normalized();
+      const double b = d.dot(centre);
+      const double disc = b * b - (centre.squaredNorm() - scene.radius_mm * scene.radius_mm);
+      Eigen::Vector3d p;
+      if (disc >= 0.0) {
+        p = (b - std::sqrt(disc)) * d;
+      } else {
+        p = scene.plane_z_mm / (1.0 - scene.plane_slope * ray.x()) * ray;
+      }
+      view.map.xyz.at<cv::Vec3f>(r, c) = cv::Vec3f(p.x(), p.y(), p.z());
+    }
+  }
+  return view;
+}
+
 /// Distances of mesh vertices to the sphere: RMS and max of |‖v − c‖ − R|.
 struct SphereError {
   double rms_mm = 0.0;

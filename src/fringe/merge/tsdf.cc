@@ -185,19 +185,23 @@ struct Projector {
   }
 };
 
-// One view, prepared for integration: ranges, weights and colours per pixel, in images the
-// voxel loop reads without branching on the view's attributes.
+// What a pixel gives a voxel, packed so that a bilinear read loads two cache lines and
+// interpolates all of it in one vector operation: range |X − C| (mm; NaN where the pixel is
+// not mergeable), weight (σ_ref / σ_r)² (1 without a sigma map), |cos θ| between ray and
+// surface normal (1 with normal_distance off), and 0.
+using PixelSample = Eigen::Array4f;
+
+// One view, prepared for integration.
 struct PreparedView {
   int width = 0, height = 0;
-  cv::Mat_<float> range;    // |X − C|, mm; NaN where not mergeable.
-  cv::Mat_<float> weight;   // (σ_ref / σ_r)², or empty: 1 everywhere.
-  cv::Mat_<cv::Vec3f> rgb;  // RGB in [0, 255], or empty.
-  cv::Mat_<float> cosine;   // |cos| of the angle between ray and surface normal, or empty: 1.
+  std::vector<PixelSample, Eigen::aligned_allocator<PixelSample>> samples;  // H×W, row-major.
+  std::vector<Eigen::Array3f> rgb;  // H×W RGB in [0, 255], or empty.
   Eigen::Matrix3f view_from_world_rotation;
   Eigen::Vector3f view_from_world_translation;
   Eigen::Vector3f viewpoint;  // C, view frame.
   float inv_focal = 1.0f;     // 1 / sqrt(fx fy): pixel footprint per mm of range.
   const PinholeModel* camera = nullptr;
+  float Range(int r, int c) const { return samples[static_cast<std::size_t>(r) * width + c][0]; }
 };
 
 // Smallest |cos θ| the along-ray distance is scaled by (θ = 84°): beyond it the normal of a
@@ -251,39 +255,35 @@ PreparedView PrepareView(const MergeView& view,
   p.viewpoint = view.view.viewpoint;
   p.inv_focal = static_cast<float>(1.0 / std::sqrt(view.camera.K(0, 0) * view.camera.K(1, 1)));
   const cv::Mat usable = merge_internal::MergeablePixels(view);
-  p.range.create(p.height, p.width);
+  const std::size_t pixels = static_cast<std::size_t>(p.width) * p.height;
+  p.samples.resize(pixels);
   const bool weighted = !view.sigma.empty() && reference_sigma_mm > 0.0;
-  if (weighted) p.weight.create(p.height, p.width);
   const bool textured = colors && !view.map.texture.empty();
-  if (textured) p.rgb.create(p.height, p.width);
-  if (normal_distance) p.cosine.create(p.height, p.width);
+  if (textured) p.rgb.resize(pixels);
   const float reference = static_cast<float>(reference_sigma_mm);
+  const float nan = std::numeric_limits<float>::quiet_NaN();
   ParallelForRows(p.height, [&](int begin, int end) {
     for (int r = begin; r < end; ++r) {
       const std::uint8_t* u = usable.ptr<std::uint8_t>(r);
       const cv::Vec3f* xyz = view.map.xyz.ptr<cv::Vec3f>(r);
-      float* range = p.range[r];
+      const float* sigma = weighted ? view.sigma.ptr<float>(r) : nullptr;
+      PixelSample* out = p.samples.data() + static_cast<std::size_t>(r) * p.width;
       for (int c = 0; c < p.width; ++c) {
-        const Eigen::Vector3f x(xyz[c][0], xyz[c][1], xyz[c][2]);
-        range[c] = u[c] ? (x - p.viewpoint).norm() : std::numeric_limits<float>::quiet_NaN();
-      }
-      if (weighted) {
-        const float* sigma = view.sigma.ptr<float>(r);
-        float* w = p.weight[r];
-        for (int c = 0; c < p.width; ++c) {
-          const float ratio = reference / sigma[c];
-          w[c] = u[c] ? ratio * ratio : 0.0f;
+        if (!u[c]) {
+          out[c] = PixelSample(nan, 0.0f, 1.0f, 0.0f);
+          continue;
         }
-      }
-      if (normal_distance) {
-        float* cosine = p.cosine[r];
-        for (int c = 0; c < p.width; ++c) cosine[c] = u[c] ? RayCosine(view, usable, r, c) : 1.0f;
+        const Eigen::Vector3f x(xyz[c][0], xyz[c][1], xyz[c][2]);
+        const float ratio = weighted ? reference / sigma[c] : 1.0f;
+        out[c] = PixelSample((x - p.viewpoint).norm(),
+                             ratio * ratio,
+                             normal_distance ? RayCosine(view, usable, r, c) : 1.0f,
+                             0.0f);
       }
       if (textured) {
-        cv::Vec3f* rgb = p.rgb[r];
+        Eigen::Array3f* rgb = p.rgb.data() + static_cast<std::size_t>(r) * p.width;
         for (int c = 0; c < p.width; ++c) {
-          const Eigen::Vector3f t = merge_internal::TexelRgb(view.map.texture, r, c);
-          rgb[c] = cv::Vec3f(t.x(), t.y(), t.z());
+          rgb[c] = merge_internal::TexelRgb(view.map.texture, r, c).array();
         }
       }
     }
@@ -293,10 +293,8 @@ PreparedView PrepareView(const MergeView& view,
 
 // What a voxel reads from the view at its projection.
 struct Reading {
-  float range;
-  float weight;
-  float cosine;
-  cv::Vec3f rgb;
+  PixelSample sample;  // range, weight, cosine, 0.
+  Eigen::Array3f rgb = Eigen::Array3f::Zero();
 };
 
 // The view's range at pixel position (u, v) (see TsdfSampling). False where not observed.
@@ -310,59 +308,48 @@ struct Reading {
 const float kMaxSpreadFootprints =
     static_cast<float>(std::sqrt(2.0) * std::tan(80.0 * M_PI / 180.0));
 
-inline bool Read(
-    const PreparedView& p, float u, float v, bool bilinear, float truncation, Reading* out) {
+inline bool Read(const PreparedView& p,
+                 float u,
+                 float v,
+                 bool bilinear,
+                 bool colored,
+                 float truncation,
+                 Reading* out) {
   if (!(u >= -0.5f && v >= -0.5f && u < p.width - 0.5f && v < p.height - 0.5f)) return false;
   if (bilinear) {
     const float x0f = std::floor(u);
     const float y0f = std::floor(v);
     const int x0 = static_cast<int>(x0f);
     const int y0 = static_cast<int>(y0f);
-    if (x0 >= 0 && y0 >= 0 && x0 + 1 < p.width && y0 + 1 < p.height) {
-      const float* row0 = p.range[y0] + x0;
-      const float* row1 = p.range[y0 + 1] + x0;
-      const float r00 = row0[0], r01 = row0[1], r10 = row1[0], r11 = row1[1];
-      const float lo = std::min(std::min(r00, r01), std::min(r10, r11));
-      const float hi = std::max(std::max(r00, r01), std::max(r10, r11));
-      // A neighbour that is not usable (NaN) makes the sum NaN and falls through to nearest.
-      const float sum = r00 + r01 + r10 + r11;
-      if (sum == sum && hi - lo < std::max(truncation, kMaxSpreadFootprints * lo * p.inv_focal)) {
-        const float ax = u - x0f, ay = v - y0f;
-        const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay);
-        const float w10 = (1 - ax) * ay, w11 = ax * ay;
-        out->range = w00 * r00 + w01 * r01 + w10 * r10 + w11 * r11;
-        if (!p.weight.empty()) {
-          const float* q0 = p.weight[y0] + x0;
-          const float* q1 = p.weight[y0 + 1] + x0;
-          out->weight = w00 * q0[0] + w01 * q0[1] + w10 * q1[0] + w11 * q1[1];
-        } else {
-          out->weight = 1.0f;
-        }
-        if (!p.cosine.empty()) {
-          const float* q0 = p.cosine[y0] + x0;
-          const float* q1 = p.cosine[y0 + 1] + x0;
-          out->cosine = w00 * q0[0] + w01 * q0[1] + w10 * q1[0] + w11 * q1[1];
-        } else {
-          out->cosine = 1.0f;
-        }
-        if (!p.rgb.empty()) {
-          const cv::Vec3f* c0 = p.rgb[y0] + x0;
-          const cv::Vec3f* c1 = p.rgb[y0 + 1] + x0;
-          out->rgb = w00 * c0[0] + w01 * c0[1] + w10 * c1[0] + w11 * c1[1];
-        }
-        return true;
-      }
+    if (!(x0 >= 0 && y0 >= 0 && x0 + 1 < p.width && y0 + 1 < p.height)) return false;
+    const std::size_t i = static_cast<std::size_t>(y0) * p.width + x0;
+    const PixelSample& s00 = p.samples[i];
+    const PixelSample& s01 = p.samples[i + 1];
+    const PixelSample& s10 = p.samples[i + p.width];
+    const PixelSample& s11 = p.samples[i + p.width + 1];
+    const float r00 = s00[0], r01 = s01[0], r10 = s10[0], r11 = s11[0];
+    const float lo = std::min(std::min(r00, r01), std::min(r10, r11));
+    const float hi = std::max(std::max(r00, r01), std::max(r10, r11));
+    // A neighbour that is not usable (NaN) makes the sum NaN, and the read fails.
+    const float sum = r00 + r01 + r10 + r11;
+    if (!(sum == sum && hi - lo < std::max(truncation, kMaxSpreadFootprints * lo * p.inv_focal))) {
+      return false;
     }
+    const float ax = u - x0f, ay = v - y0f;
+    const float w00 = (1 - ax) * (1 - ay), w01 = ax * (1 - ay);
+    const float w10 = (1 - ax) * ay, w11 = ax * ay;
+    out->sample = w00 * s00 + w01 * s01 + w10 * s10 + w11 * s11;
+    if (colored) {
+      out->rgb = w00 * p.rgb[i] + w01 * p.rgb[i + 1] + w10 * p.rgb[i + p.width] +
+                 w11 * p.rgb[i + p.width + 1];
+    }
+    return true;
   }
-  if (bilinear) return false;
-  const int xi = static_cast<int>(u + 0.5f);
-  const int yi = static_cast<int>(v + 0.5f);
-  const float r = p.range(yi, xi);
-  if (!(r == r)) return false;
-  out->range = r;
-  out->weight = p.weight.empty() ? 1.0f : p.weight(yi, xi);
-  out->cosine = p.cosine.empty() ? 1.0f : p.cosine(yi, xi);
-  if (!p.rgb.empty()) out->rgb = p.rgb(yi, xi);
+  const std::size_t i =
+      static_cast<std::size_t>(v + 0.5f) * p.width + static_cast<std::size_t>(u + 0.5f);
+  out->sample = p.samples[i];
+  if (!(out->sample[0] == out->sample[0])) return false;
+  if (colored) out->rgb = p.rgb[i];
   return true;
 }
 
@@ -492,17 +479,17 @@ std::vector<int> TsdfVolume::Impl::AllocateBlocks(const MergeView& view,
   ParallelForRows(prepared.height, [&](int begin, int end) {
     KeySet& set = sets.local();
     for (int r = begin; r < end; ++r) {
-      const float* range = prepared.range[r];
       const cv::Vec3f* xyz = view.map.xyz.ptr<cv::Vec3f>(r);
       for (int c = 0; c < prepared.width; ++c) {
-        if (!(range[c] == range[c])) continue;
+        const float range = prepared.Range(r, c);
+        if (!(range == range)) continue;
         const Eigen::Vector3f x(xyz[c][0], xyz[c][1], xyz[c][2]);
-        const Eigen::Vector3f direction = (x - prepared.viewpoint) / range[c];
+        const Eigen::Vector3f direction = (x - prepared.viewpoint) / range;
         // The ray segment in the world frame: C_w + s · d_w, s over [r − t, r + t].
         const Eigen::Vector3f origin = rotation * prepared.viewpoint + translation;
         const Eigen::Vector3f direction_world = rotation * direction;
         for (int k = 0; k < samples; ++k) {
-          const float s = range[c] - truncation + step * static_cast<float>(k);
+          const float s = range - truncation + step * static_cast<float>(k);
           if (s <= 0.0f) continue;
           const Eigen::Vector3f p = (origin + s * direction_world) * inv_block;
           const Eigen::Vector3i b(static_cast<int>(std::floor(p.x())),
@@ -623,22 +610,23 @@ long TsdfVolume::Impl::IntegrateBlock(const PreparedView& p, const Projector& pr
       const int row = (x * n + y) * n;
       for (int z = 0; z < n; ++z) {
         Reading reading;
-        if (!Read(p, us[z], vs[z], bilinear, truncation, &reading)) continue;
+        if (!Read(p, us[z], vs[z], bilinear, colored, truncation, &reading)) continue;
+        const float range = reading.sample[0], observation_weight = reading.sample[1];
         // Hidden when more than the truncation behind the surface along the ray (not along the
         // normal: a grazing ray's chord through a thin or curved object is short).
-        const float along_ray = reading.range - ds[z];
-        if (along_ray < -truncation || !(reading.weight > 0.0f)) continue;
-        const float sdf = along_ray * reading.cosine;
+        const float along_ray = range - ds[z];
+        if (along_ray < -truncation || !(observation_weight > 0.0f)) continue;
+        const float sdf = along_ray * reading.sample[2];
         const float value = std::min(sdf * inv_truncation, 1.0f);
         const int i = row + z;
         const float w_old = block_weight[i];
-        const float w_new = w_old + reading.weight;
-        block_tsdf[i] = (block_tsdf[i] * w_old + value * reading.weight) / w_new;
+        const float w_new = w_old + observation_weight;
+        block_tsdf[i] = (block_tsdf[i] * w_old + value * observation_weight) / w_new;
         block_weight[i] = w_new;
         if (colored) {
           float* voxel_color = block_color + 4 * i;
-          const float cw_new = voxel_color[3] + reading.weight;
-          const float a = voxel_color[3] / cw_new, b = reading.weight / cw_new;
+          const float cw_new = voxel_color[3] + observation_weight;
+          const float a = voxel_color[3] / cw_new, b = observation_weight / cw_new;
           for (int k = 0; k < 3; ++k) voxel_color[k] = a * voxel_color[k] + b * reading.rgb[k];
           voxel_color[3] = cw_new;
         }
@@ -748,24 +736,61 @@ SurfaceMesh TsdfVolume::ExtractMesh(TsdfReport* report) const {
   const float min_weight = static_cast<float>(v.options.min_weight);
   const int slots = static_cast<int>(v.block_of_slot.size());
 
-  // Copy every block with an observed voxel into Open3D's units (in parallel), then hand them
-  // to one ScalableTSDFVolume in slot order (so the output order does not depend on threads).
-  std::vector<std::shared_ptr<o3d::UniformTSDFVolume>> units(slots);
+  // Which blocks can hold surface: marching cubes rooted in block b reach into b + {0, 1}³, so
+  // b is needed as a root when the observed voxels of those blocks have both signs, and as a
+  // neighbour when a root below it is needed. Only those are copied into Open3D's units
+  // (48 bytes a voxel), in parallel, then handed to one ScalableTSDFVolume in slot order (so
+  // the output does not depend on the threads).
+  constexpr std::uint8_t kPositive = 1, kNegative = 2;
+  std::vector<std::uint8_t> signs(slots, 0);
   tbb::combinable<long> observed;
   tbb::parallel_for(0, slots, [&](int s) {
     const std::size_t offset = static_cast<std::size_t>(s) * v.block_voxels;
     const float* w = v.weight.data() + offset;
+    const float* t = v.tsdf.data() + offset;
     long count = 0;
-    for (int i = 0; i < v.block_voxels; ++i) count += w[i] > 0.0f && w[i] >= min_weight;
-    if (count == 0) return;
+    std::uint8_t flags = 0;
+    for (int i = 0; i < v.block_voxels; ++i) {
+      if (!(w[i] > 0.0f && w[i] >= min_weight)) continue;
+      ++count;
+      flags |= t[i] < 0.0f ? kNegative : kPositive;
+    }
+    signs[s] = flags;
     observed.local() += count;
+  });
+  const auto slot_at = [&](const Eigen::Vector3i& b) {
+    if (!InKeyRange(b)) return -1;
+    const auto it = v.slot_of_key.find(PackKey(b));
+    return it == v.slot_of_key.end() ? -1 : it->second;
+  };
+  std::vector<std::uint8_t> root(slots, 0), copy(slots, 0);
+  tbb::parallel_for(0, slots, [&](int s) {
+    std::uint8_t flags = 0;
+    for (int k = 0; k < 8; ++k) {
+      const int n = slot_at(v.block_of_slot[s] + Eigen::Vector3i(k & 1, (k >> 1) & 1, k >> 2));
+      if (n >= 0) flags |= signs[n];
+    }
+    root[s] = flags == (kPositive | kNegative);
+  });
+  tbb::parallel_for(0, slots, [&](int s) {
+    if (signs[s] == 0) return;
+    for (int k = 0; k < 8 && !copy[s]; ++k) {
+      const int n = slot_at(v.block_of_slot[s] - Eigen::Vector3i(k & 1, (k >> 1) & 1, k >> 2));
+      copy[s] = n >= 0 && root[n];
+    }
+  });
+  std::vector<std::shared_ptr<o3d::UniformTSDFVolume>> units(slots);
+  tbb::parallel_for(0, slots, [&](int s) {
+    if (!copy[s]) return;
+    const std::size_t offset = static_cast<std::size_t>(s) * v.block_voxels;
+    const float* w = v.weight.data() + offset;
+    const float* t = v.tsdf.data() + offset;
     auto unit =
         std::make_shared<o3d::UniformTSDFVolume>(block_length,
                                                  v.resolution,
                                                  v.options.truncation_mm,
                                                  color_type,
                                                  v.block_of_slot[s].cast<double>() * block_length);
-    const float* t = v.tsdf.data() + offset;
     for (int i = 0; i < v.block_voxels; ++i) {
       open3d::geometry::TSDFVoxel& out = unit->voxels_[i];
       const bool keep = w[i] > 0.0f && w[i] >= min_weight;

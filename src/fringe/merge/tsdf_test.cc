@@ -103,15 +103,23 @@ TEST(MergeTsdf, RingWithTopAndBottomGivesClosedOutwardSurface) {
     inward_normals += mesh.normals[v].dot(mesh.vertices[v].normalized()) < 0.9f;
   }
   EXPECT_EQ(inward_normals, 0);
-  const std::vector<Eigen::Vector3f> faces = ComputeFaceNormals(mesh);
-  long inward_faces = 0;
-  for (std::size_t t = 0; t < faces.size(); ++t) {
-    const Eigen::Vector3i& f = mesh.triangles[t];
-    const Eigen::Vector3f centroid =
-        (mesh.vertices[f[0]] + mesh.vertices[f[1]] + mesh.vertices[f[2]]) / 3.0f;
-    inward_faces += faces[t].dot(centroid) < 0.0f;
+  // Faces: every triangle of non-negligible area faces outwards. Marching cubes makes slivers
+  // where the surface passes within rounding of a voxel centre; their normals are rounding
+  // noise, so only triangles above 1e-6 h² count (the typical triangle is ~0.2 h²).
+  const double h = ResolveTsdfOptions(Views(), {}).voxel_mm;
+  long inward_faces = 0, slivers = 0;
+  for (const Eigen::Vector3i& f : mesh.triangles) {
+    const Eigen::Vector3d a = mesh.vertices[f[0]].cast<double>();
+    const Eigen::Vector3d cross =
+        (mesh.vertices[f[1]].cast<double>() - a).cross(mesh.vertices[f[2]].cast<double>() - a);
+    if (0.5 * cross.norm() < 1e-6 * h * h) {
+      ++slivers;
+      continue;
+    }
+    inward_faces += cross.dot(a) < 0.0;
   }
   EXPECT_EQ(inward_faces, 0);
+  EXPECT_LT(slivers, static_cast<long>(mesh.TriangleCount()) / 1000);
   // Closed and outward: the enclosed volume is the sphere's (divergence theorem), to the
   // second-order chord error of triangles of edge ~h: 1 - 4V/(4/3 π R³) ~ h² / (4 R²).
   double volume = 0.0;
