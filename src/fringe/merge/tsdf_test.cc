@@ -297,6 +297,8 @@ TEST(MergeTsdf, TextureColoursAreCarriedToTheVertices) {
   }
   EXPECT_LT(max_error, 3.0);
   EXPECT_LT(sum_error / mesh.VertexCount(), 1.0);
+  RecordProperty("max_colour_error_dn", std::to_string(max_error));
+  RecordProperty("mean_colour_error_dn", std::to_string(sum_error / mesh.VertexCount()));
 }
 
 TEST(MergeTsdf, GreyTexturesGiveGreyColoursAndColoursCanBeOff) {
