@@ -173,6 +173,25 @@ TEST(MergeTsdf, DistortedCamerasAreProjectedWithTheirDistortion) {
   EXPECT_GT(wrong.rms_mm, 10.0 * e.rms_mm);
 }
 
+TEST(MergeTsdf, RationalThinPrismAndTiltedModelsAreProjectedExactly) {
+  // The 8- and 12-term models go through the inline projection, the 14-term (tilted sensor)
+  // through PinholeModel::Project: all must meet the noise-free bounds. The coefficients
+  // move the sphere's rim pixels by about a pixel each (k4: 0.3 r², s1: 0.05 r², τx: 0.05
+  // rad), so a wrong sign or term misplaces the voxels by a footprint and fails the bounds.
+  const std::vector<std::vector<double>> models = {
+      {-0.2, 0.05, 0.001, -0.0005, 0.01, 0.3, -0.1, 0.05},
+      {-0.2, 0.05, 0.001, -0.0005, 0.01, 0.3, -0.1, 0.05, 0.05, -0.02, 0.04, 0.02},
+      {-0.2, 0.05, 0.001, -0.0005, 0.01, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.05, -0.03}};
+  for (const std::vector<double>& dist : models) {
+    SphereScene scene = kScene;
+    scene.dist = dist;
+    TsdfReport report;
+    const SphereError e = ErrorToSphere(scene, MergeTsdf(Views({}, scene), {}, &report).vertices);
+    EXPECT_LT(e.rms_mm, 0.02 * report.voxel_mm) << dist.size() << " terms";
+    EXPECT_LT(e.max_mm, 0.12 * report.voxel_mm) << dist.size() << " terms";
+  }
+}
+
 TEST(MergeTsdf, NormalDistanceBeatsDistanceAlongTheRay) {
   const std::vector<MergeView> views = Views();
   TsdfOptions along_ray;
