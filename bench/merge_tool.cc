@@ -5,8 +5,8 @@
 //
 //   merge_tool <out_dir> [repeat=5] [threads=0 (all)]
 // writes <out_dir>/depth.tiff (float32 z, mm; 0 = none) and <out_dir>/scene.json.
+#include "fringe/merge/merge.h"
 #include "fringe/merge/merge_test_util.h"
-#include "fringe/merge/tsdf.h"
 
 #include <nlohmann/json.hpp>
 #include <opencv2/imgcodecs.hpp>

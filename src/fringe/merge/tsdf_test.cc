@@ -10,6 +10,8 @@
 #include <cmath>
 #include <limits>
 #include <string>
+#include <string_view>
+#include <utility>
 #include <vector>
 
 namespace fringe {
@@ -330,6 +332,21 @@ TEST(MergeTsdf, GreyTexturesGiveGreyColoursAndColoursCanBeOff) {
   options.colors = false;
   EXPECT_TRUE(MergeTsdf(views, options).colors.empty());
   EXPECT_TRUE(MergeTsdf(Views(), {}).colors.empty());  // no texture, no colours.
+}
+
+TEST(MergeTsdf, ProgressReportsIntegrationPerViewThenExtraction) {
+  std::vector<std::pair<std::string, double>> calls;
+  MergeTsdf(Views(), {}, nullptr, [&](std::string_view stage, double fraction) {
+    calls.emplace_back(std::string(stage), fraction);
+  });
+  ASSERT_FALSE(calls.empty());
+  EXPECT_EQ(calls.front(), std::make_pair(std::string("TSDF integration"), 0.0));
+  EXPECT_EQ(calls.back(), std::make_pair(std::string("TSDF extraction"), 1.0));
+  long integration_steps = 0;
+  for (const auto& [stage, fraction] : calls) {
+    integration_steps += stage == "TSDF integration" && fraction > 0.0 && fraction < 1.0;
+  }
+  EXPECT_EQ(integration_steps, 7);  // views 1..7 of 8; the 8th is the final 1.0.
 }
 
 // ---------------------------------------------------------------------------------------------
