@@ -2,15 +2,57 @@
 
 #include "fringe/core/error.h"
 #include "fringe/mesh/open3d_internal.h"
+#include "fringe/mesh/topology.h"
 
-#include <open3d/core/Tensor.h>
-#include <open3d/t/geometry/RaycastingScene.h>
+#include <open3d/geometry/KDTreeFlann.h>
+#include <tbb/blocked_range.h>
+#include <tbb/parallel_for.h>
 
 #include <algorithm>
 #include <cmath>
 #include <cstdio>
 
 namespace fringe {
+
+namespace {
+
+// Closest point of triangle (a, b, c) to p (Ericson, Real-Time Collision Detection, 5.1.5),
+// with its barycentric weights (wa, wb, wc).
+Eigen::Vector3d ClosestOnTriangle(const Eigen::Vector3d& p,
+                                  const Eigen::Vector3d& a,
+                                  const Eigen::Vector3d& b,
+                                  const Eigen::Vector3d& c,
+                                  Eigen::Vector3d* weights) {
+  const Eigen::Vector3d ab = b - a, ac = c - a, ap = p - a;
+  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
+  if (d1 <= 0.0 && d2 <= 0.0) return *weights = {1, 0, 0}, a;
+  const Eigen::Vector3d bp = p - b;
+  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
+  if (d3 >= 0.0 && d4 <= d3) return *weights = {0, 1, 0}, b;
+  const double vc = d1 * d4 - d3 * d2;
+  if (vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0) {
+    const double v = d1 / (d1 - d3);
+    return *weights = {1 - v, v, 0}, a + v * ab;
+  }
+  const Eigen::Vector3d cp = p - c;
+  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
+  if (d6 >= 0.0 && d5 <= d6) return *weights = {0, 0, 1}, c;
+  const double vb = d5 * d2 - d1 * d6;
+  if (vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0) {
+    const double w = d2 / (d2 - d6);
+    return *weights = {1 - w, 0, w}, a + w * ac;
+  }
+  const double va = d3 * d6 - d5 * d4;
+  if (va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0) {
+    const double w = (d4 - d3) / ((d4 - d3) + (d5 - d6));
+    return *weights = {0, 1 - w, w}, b + w * (c - b);
+  }
+  const double denom = 1.0 / (va + vb + vc);
+  const double v = vb * denom, w = vc * denom;
+  return *weights = {1 - v - w, v, w}, a + ab * v + ac * w;
+}
+
+}  // namespace
 
 std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points,
                                          const SurfaceMesh& reference) {
@@ -25,52 +67,55 @@ std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points
   }
   std::vector<float> out(points.size(), 0.0f);
   if (points.empty()) return out;
-  namespace core = open3d::core;
-  const auto nv = static_cast<int64_t>(reference.vertices.size());
-  const auto nt = static_cast<int64_t>(reference.triangles.size());
-  std::vector<float> vertices(3 * nv);
-  for (int64_t i = 0; i < nv; ++i) {
-    for (int c = 0; c < 3; ++c) vertices[3 * i + c] = reference.vertices[i](c);
-  }
-  std::vector<uint32_t> triangles(3 * nt);
-  for (int64_t i = 0; i < nt; ++i) {
-    for (int c = 0; c < 3; ++c)
-      triangles[3 * i + c] = static_cast<uint32_t>(reference.triangles[i](c));
-  }
-  open3d::t::geometry::RaycastingScene scene;
-  scene.AddTriangles(core::Tensor(vertices, {nv, 3}, core::Float32),
-                     core::Tensor(triangles, {nt, 3}, core::UInt32));
-  const auto np = static_cast<int64_t>(points.size());
-  std::vector<float> query(3 * np);
-  for (int64_t i = 0; i < np; ++i) {
-    for (int c = 0; c < 3; ++c) query[3 * i + c] = points[i](c);
-  }
-  auto result = scene.ComputeClosestPoints(core::Tensor(query, {np, 3}, core::Float32));
-  const core::Tensor closest = result["points"].Contiguous();
-  const core::Tensor ids = result["primitive_ids"].To(core::Int64).Contiguous();
-  const core::Tensor uvs = result["primitive_uvs"].Contiguous();
-  const core::Tensor face_normals = result["primitive_normals"].Contiguous();
-  const float* c = closest.GetDataPtr<float>();
-  const int64_t* id = ids.GetDataPtr<int64_t>();
-  const float* uv = uvs.GetDataPtr<float>();
-  const float* fn = face_normals.GetDataPtr<float>();
+  // The k nearest reference vertices of each point, then the exact closest point over the
+  // triangles around them.
+  const open3d::geometry::PointCloud cloud = mesh_internal::ToOpen3DCloud(reference);
+  const open3d::geometry::KDTreeFlann tree(cloud);
+  const VertexFaces faces = BuildVertexFaces(reference);
+  const std::vector<Eigen::Vector3f> face_normals = ComputeFaceNormals(reference);
   const bool smooth = reference.normals.size() == reference.vertices.size();
-  for (int64_t i = 0; i < np; ++i) {
-    const Eigen::Vector3f q(c[3 * i], c[3 * i + 1], c[3 * i + 2]);
-    const Eigen::Vector3f d = points[i] - q;
-    Eigen::Vector3f n(fn[3 * i], fn[3 * i + 1], fn[3 * i + 2]);
-    if (smooth && id[i] >= 0 && id[i] < nt) {
-      // Barycentric (u, v) of the closest point: p = (1 − u − v)·a + u·b + v·c.
-      const Eigen::Vector3i& t = reference.triangles[id[i]];
-      const float u = uv[2 * i], v = uv[2 * i + 1];
-      const Eigen::Vector3f interpolated = (1.0f - u - v) * reference.normals[t(0)] +
-                                           u * reference.normals[t(1)] +
-                                           v * reference.normals[t(2)];
-      if (interpolated.squaredNorm() > 0.0f) n = interpolated;
-    }
-    const float distance = d.norm();
-    out[i] = d.dot(n) < 0.0f ? -distance : distance;
-  }
+  constexpr int kNearest = 8;
+  tbb::parallel_for(
+      tbb::blocked_range<size_t>(0, points.size(), 512),
+      [&](const tbb::blocked_range<size_t>& range) {
+        std::vector<int> index(kNearest);
+        std::vector<double> distance2(kNearest);
+        for (size_t i = range.begin(); i < range.end(); ++i) {
+          const Eigen::Vector3d p = points[i].cast<double>();
+          const int found = tree.SearchKNN(p, kNearest, index, distance2);
+          double best = HUGE_VAL;
+          Eigen::Vector3d best_point = p, best_weights = Eigen::Vector3d::Zero();
+          int best_triangle = -1;
+          for (int k = 0; k < found; ++k) {
+            for (int t : faces.Of(index[k])) {
+              const Eigen::Vector3i& tri = reference.triangles[t];
+              Eigen::Vector3d w;
+              const Eigen::Vector3d q = ClosestOnTriangle(p,
+                                                          reference.vertices[tri(0)].cast<double>(),
+                                                          reference.vertices[tri(1)].cast<double>(),
+                                                          reference.vertices[tri(2)].cast<double>(),
+                                                          &w);
+              const double d2 = (p - q).squaredNorm();
+              if (d2 < best) best = d2, best_point = q, best_weights = w, best_triangle = t;
+            }
+          }
+          if (best_triangle < 0) {  // isolated vertices only: the distance to the nearest one
+            out[i] = static_cast<float>(std::sqrt(distance2[0]));
+            continue;
+          }
+          const Eigen::Vector3i& tri = reference.triangles[best_triangle];
+          Eigen::Vector3d n = face_normals[best_triangle].cast<double>();
+          if (smooth) {
+            const Eigen::Vector3d interpolated =
+                best_weights(0) * reference.normals[tri(0)].cast<double>() +
+                best_weights(1) * reference.normals[tri(1)].cast<double>() +
+                best_weights(2) * reference.normals[tri(2)].cast<double>();
+            if (interpolated.squaredNorm() > 0.0) n = interpolated;
+          }
+          const double distance = std::sqrt(best);
+          out[i] = static_cast<float>((p - best_point).dot(n) < 0.0 ? -distance : distance);
+        }
+      });
   return out;
 }
 

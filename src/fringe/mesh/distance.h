@@ -12,12 +12,16 @@
 
 namespace fringe {
 
-/// Signed distance of each point (#P, mm) to the closest point of `reference` (its
-/// triangles; Open3D's RaycastingScene on Embree): positive on the side the reference faces
-/// (its outward side for a closed mesh with counter-clockwise triangles seen from outside),
-/// the sign taken from the reference's vertex normals interpolated at the closest point (face
-/// normals when it has none), which keeps it right at edges and vertices of smooth surfaces.
-/// Points near the surface cost a few µs each. Throws InvalidArgumentError when the reference
+/// Signed distance of each point (#P, mm) to the closest point of `reference`'s triangles:
+/// positive on the side the reference faces (its outward side for a closed mesh with
+/// counter-clockwise triangles seen from outside), the sign taken from the reference's vertex
+/// normals interpolated at the closest point (face normals when it has none), which keeps it
+/// right at edges and vertices of smooth surfaces. The closest point is searched exactly
+/// (Ericson's point-triangle test) over the triangles around the point's 8 nearest reference
+/// vertices (an Open3D k-d tree): exact for points nearer the surface than about its edge
+/// length, which is what a model compared with its ground truth is. (Open3D 0.16's
+/// RaycastingScene::ComputeClosestPoints, the obvious tool, trips an Eigen assertion in
+/// Debian's build at random.) Throws InvalidArgumentError when the reference
 /// has no triangles or is not valid, or a point is not finite ("distances: point 3 is not
 /// finite").
 std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points,

@@ -102,6 +102,8 @@ LocalQuadric FitQuadric(const open3d::geometry::PointCloud& target,
 struct Normal6 {
   Eigen::Matrix<double, 6, 6> jtj = Eigen::Matrix<double, 6, 6>::Zero();
   Eigen::Matrix<double, 6, 1> jtr = Eigen::Matrix<double, 6, 1>::Zero();
+  double sum2 = 0.0;
+  long count = 0;
 };
 
 }  // namespace
@@ -236,9 +238,12 @@ Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
     return std::max(f.rejection_sigmas * 1.4826 * *middle, 1e-5);
   };
 
+  // The residual gate is set once per stage, at its first pairs: re-estimating it every
+  // iteration moves pairs in and out at its edge and keeps the steps from shrinking.
+  double gate = HUGE_VAL;
   for (out.iterations = 0; out.iterations < options.max_iterations;) {
     find_pairs();
-    const double gate = residual_gate();
+    if (out.iterations == 0) gate = residual_gate();
     const Eigen::Matrix3d rotation = pose.linear();
     const Eigen::Vector3d translation = pose.translation();
     tbb::combinable<Normal6> partial;
@@ -254,12 +259,16 @@ Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
                           j << p.cross(nt), nt;
                           local.jtj += j * j.transpose();
                           local.jtr += j * residual[s];
+                          local.sum2 += residual[s] * residual[s];
+                          ++local.count;
                         }
                       });
     Normal6 total;
     partial.combine_each([&](const Normal6& p) {
       total.jtj += p.jtj;
       total.jtr += p.jtr;
+      total.sum2 += p.sum2;
+      total.count += p.count;
     });
     ++out.iterations;
     const Eigen::Matrix<double, 6, 1> step = total.jtj.ldlt().solve(-total.jtr);
@@ -271,8 +280,14 @@ Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
     }
     delta.translation() = step.tail<3>();
     pose = delta * pose;
-    if (omega.norm() <= f.min_rotation_step_deg * kDegree &&
-        step.tail<3>().norm() <= f.min_translation_step_mm) {
+    // Converged when the step is below the step limits, or smaller than a tenth of the pose's
+    // own standard deviation (σ²(JᵀJ)⁻¹: the pairs' nearest-neighbour switching moves the
+    // solution by about that much from one iteration to the next, whatever the limits).
+    const double sigma2 = total.sum2 / static_cast<double>(std::max<long>(total.count - 6, 1));
+    const double mahalanobis2 = step.dot(total.jtj * step) / std::max(sigma2, 1e-300);
+    if ((omega.norm() <= f.min_rotation_step_deg * kDegree &&
+         step.tail<3>().norm() <= f.min_translation_step_mm) ||
+        mahalanobis2 < 0.01) {
       out.converged = true;
       break;
     }
@@ -280,7 +295,6 @@ Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
 
   // The final pairs at the final pose.
   find_pairs();
-  const double gate = residual_gate();
   std::vector<Pair> pairs;
   pairs.reserve(selected.size());
   double sum2 = 0.0;

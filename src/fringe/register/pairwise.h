@@ -67,9 +67,11 @@ struct FilteredIcpOptions {
   /// the current pairs are rejected (Zhang 1994's adaptive gate); 0 = off, else >= 1.
   double rejection_sigmas = 3.0;
   /// Converged when a step rotates less than this (degrees) and translates less than
-  /// min_translation_step_mm; both >= 0.
-  double min_rotation_step_deg = 1e-7;
-  double min_translation_step_mm = 1e-7;
+  /// min_translation_step_mm (both >= 0; the defaults move a point 300 mm away by 2e-5 mm, a
+  /// float ulp there), or when the step is below a tenth of the pose's own standard deviation
+  /// (σ²(JᵀJ)⁻¹ of the current pairs: smaller steps are the jitter of nearest-neighbour pairs).
+  double min_rotation_step_deg = 3e-6;
+  double min_translation_step_mm = 1e-5;
   bool IsValid(std::string* why) const;
 };
 
