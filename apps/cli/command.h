@@ -35,6 +35,8 @@ std::unique_ptr<Command> MakeSimulateCommand();
 std::unique_ptr<Command> MakeReconstructCommand();
 std::unique_ptr<Command> MakeMeshCommand();
 std::unique_ptr<Command> MakeRegisterCommand();
+std::unique_ptr<Command> MakeMergeCommand();
+std::unique_ptr<Command> MakeScan360Command();
 std::unique_ptr<Command> MakeEvaluateCommand();
 std::unique_ptr<Command> MakeCalibrateCommand();
 std::unique_ptr<Command> MakeCalibrateGammaCommand();

@@ -10,6 +10,8 @@ std::vector<std::unique_ptr<Command>> MakeCommands() {
   commands.push_back(MakeReconstructCommand());
   commands.push_back(MakeMeshCommand());
   commands.push_back(MakeRegisterCommand());
+  commands.push_back(MakeMergeCommand());
+  commands.push_back(MakeScan360Command());
   commands.push_back(MakeEvaluateCommand());
   commands.push_back(MakeCalibrateCommand());
   commands.push_back(MakeCalibrateGammaCommand());

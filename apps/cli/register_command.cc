@@ -47,8 +47,11 @@ class RegisterCommand : public Command {
                     "--global: the voxel the features are computed on, mm (about 1/50 of the "
                     "object)")
         ->capture_default_str();
-    sub->add_option("--method", method_, "point-to-plane (default) or point-to-point")
-        ->check(CLI::IsMember({"point-to-plane", "point-to-point"}))
+    sub->add_option("--method",
+                    method_,
+                    "point-to-plane (default), point-to-point, colored (needs colours on both) or "
+                    "filtered (curvature and normal tests, quadric residuals)")
+        ->check(CLI::IsMember({"point-to-plane", "point-to-point", "colored", "filtered"}))
         ->capture_default_str();
     sub->add_option("--max-distance",
                     job_.options.max_correspondence_mm,

@@ -34,7 +34,9 @@ void CheckAxisAndOutput(const fs::path& output, const char* job) {
   FRINGE_CHECK(!output.empty()) << job << ": an output folder is needed";
 }
 
-Scene LoadScene(const std::string& name) {
+}  // namespace
+
+Scene jobs_internal::LoadScene(const std::string& name) {
   for (const std::string& builtin : BuiltInSceneNames()) {
     if (builtin == name) return MakeBuiltInScene(name);
   }
@@ -44,6 +46,8 @@ Scene LoadScene(const std::string& name) {
   FRINGE_THROW(InvalidArgumentError) << "scene \"" << name << "\": neither a built-in scene ("
                                      << names.str() << " ) nor an existing scene JSON file";
 }
+
+namespace {
 
 nlohmann::json TimesJson(const StageTimes& t) {
   return {{"phase_ms", t.phase_ms},
@@ -138,7 +142,7 @@ std::vector<std::string> ListScenes() {
 nlohmann::json RunSimulateJob(const SimulateJob& job, const ProgressCallback& progress) {
   CheckAxisAndOutput(job.output, "simulate");
   if (job.scene == "calibration-board") return SimulateBoardJob(job, progress);
-  Scene scene = LoadScene(job.scene);
+  Scene scene = jobs_internal::LoadScene(job.scene);
   if (job.noise_sigma_dn >= 0.0) scene.sensor.noise_sigma_dn = job.noise_sigma_dn;
   if (job.bit_depth != 0 && job.bit_depth != scene.sensor.bit_depth) {
     // The scene's light levels are in its own grey levels: keep the same exposure (fraction
@@ -494,6 +498,43 @@ std::string SummarizeReport(const nlohmann::json& report) {
     }
     if (!report.value("reliable", true))
       s << "warning      " << report.value("message", "") << "\n";
+    return s.str();
+  }
+  const std::string format = report.value("format", "");
+  if (format == "fringe-merge/1" || format == "fringe-scan-360/1") {
+    s << "views        " << report.value("views", 0) << "\n";
+    if (report.contains("registration")) {
+      const nlohmann::json& g = report["registration"];
+      long loops = 0, pruned = 0;
+      for (const nlohmann::json& e : g["edges"]) {
+        loops += e.value("loop_closure", false) ? 1 : 0;
+        pruned += e.value("pruned", false) ? 1 : 0;
+      }
+      s << "registration " << g["edges"].size() << " edges (" << loops << " loop closures, "
+        << pruned << " pruned), " << g.value("method", "") << " ICP";
+      if (g["ring_closure_before_deg"].is_number()) {
+        s << ", ring closure before the pose graph " << g["ring_closure_before_deg"].get<double>()
+          << " deg";
+      }
+      s << "\n";
+    }
+    if (report.contains("poses")) {
+      const nlohmann::json& p = report["poses"];
+      s << "pose errors  worst " << p["worst_nominal_error_mm"].get<double>() * 1000.0
+        << " um as reported, " << p["worst_error_mm"].get<double>() * 1000.0
+        << " um registered; closure " << p["closure_after_deg"].get<double>() << " deg\n";
+    }
+    if (report.contains("merge"))
+      s << "merge        " << report["merge"].value("summary", "") << "\n";
+    if (report.contains("accuracy") && report["accuracy"].is_object() &&
+        report["accuracy"].contains("model_to_truth")) {
+      const nlohmann::json& a = report["accuracy"];
+      s << "accuracy     model to truth: " << a.value("summary", "") << "\n";
+      s << "             one view: rms "
+        << a["single_view_0_to_truth"]["rms_mm"].get<double>() * 1000.0 << " um (predicted sigma "
+        << a["single_view_predicted_sigma_mm"].get<double>() * 1000.0 << " um); coverage "
+        << 100.0 * a["coverage"].get<double>() << " %\n";
+    }
     return s.str();
   }
   if (report.contains("reconstruction")) {
