@@ -1,0 +1,274 @@
+#include "fringe/acceptance/acceptance.h"
+
+#include "fringe/core/error.h"
+#include "fringe/sim/scene.h"
+
+#include <Eigen/Geometry>
+#include <gmock/gmock.h>
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <functional>
+#include <numbers>
+
+namespace fringe {
+namespace {
+
+using ::testing::HasSubstr;
+
+// Figures on float32 points relative to the artefact (figures_test.cc): 2e-5 mm.
+constexpr double kFloatTolMm = 2e-5;
+// The simulator's exact surface points are float32 maps at ~350 mm, whose spacing is
+// 2^-24·512 mm = 3.05e-5 mm: the range of residuals (P_F, F) of exact points spans up to about
+// one such step, and a fit of thousands of them moves by far less. 1e-4 mm = three steps.
+constexpr double kTruthTolMm = 1e-4;
+
+std::string Message(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InvalidArgumentError& e) {
+    return e.what();
+  }
+  return "(no error)";
+}
+
+// A small run: the built-in VDI rig's camera at 320 px (f = 650 px), one position of each
+// kind beside a second sphere.
+AcceptanceOptions SmallRun() {
+  AcceptanceOptions options;
+  options.camera_width = 320;
+  options.protocol.sphere_positions = 2;
+  options.protocol.ball_bar_positions = 1;
+  options.protocol.plane_positions = 1;
+  return options;
+}
+
+TEST(Acceptance, NoiseFreeRunShowsOnlyTheDeterministicError) {
+  // Without sensor noise what is left is the scanner's deterministic error: the 8-bit
+  // projector image on its pixel grid and the 12-bit camera quantize the fringes, which at
+  // 640 px leaves an along-ray RMS of ~3 um against the exact surface (the run measures it:
+  // rms_mm). The figures must stay within what an error of that RMS can make:
+  //   |P_S| <= 2·rms  (a uniform radial offset of the RMS changes the diameter by 2·rms;
+  //                    measured 0.4·rms),
+  //   |SD|  <= 2·rms  (each fitted centre moves by at most about the RMS; measured 0.3·rms),
+  //   P_F, F <= 6·rms (the range of an error of RMS σ: 2√2·σ for a sinusoidal ripple,
+  //                    3.5·σ for a uniform one; measured 3.5 and 3.9·rms).
+  // 640 px, not 320: with one sample per pixel, a 320 px camera's 0.54 mm pixel footprint
+  // makes the simulator's single-sample footprint model shrink spheres by ~23 um (four
+  // samples per pixel remove it), which is not the scanner's error.
+  AcceptanceOptions options = SmallRun();
+  options.camera_width = 640;
+  options.noise = false;
+  const AcceptanceResult result = RunAcceptance(MakeBuiltInScene("vdi-sphere"), options);
+  ASSERT_EQ(result.positions.size(), 4u);
+  for (const PositionResult& r : result.positions) {
+    SCOPED_TRACE(r.position.Label());
+    EXPECT_GT(r.measured.points, 2000);
+    ASSERT_LT(r.rms_mm, 0.005);  // the deterministic error itself: a few micrometres
+    const double rms = r.rms_mm;
+    switch (r.position.kind) {
+      case ArtefactKind::kSphere:
+        EXPECT_LE(std::abs(r.measured.size_mm), 2.0 * rms);
+        EXPECT_LE(r.measured.form_mm, 6.0 * rms);
+        // The evaluation alone adds nothing: the same fits on the exact surface points.
+        EXPECT_NEAR(r.truth.size_mm, 0.0, kTruthTolMm);
+        EXPECT_NEAR(r.truth.form_mm, 0.0, kTruthTolMm);
+        break;
+      case ArtefactKind::kBallBar:
+        EXPECT_LE(std::abs(r.measured.spacing_mm), 2.0 * rms);
+        EXPECT_NEAR(r.truth.spacing_mm, 0.0, kTruthTolMm);
+        break;
+      case ArtefactKind::kPlane:
+        EXPECT_LE(r.measured.flatness_mm, 6.0 * rms);
+        EXPECT_NEAR(r.truth.flatness_mm, 0.0, kTruthTolMm);
+        break;
+    }
+  }
+}
+
+TEST(Acceptance, NoiseRaisesTheFormFiguresAndSeedsReplay) {
+  // With the rig's shot and read noise the form figures grow beyond the noise-free ones
+  // (a range of thousands of noisy residuals is several σ wide), and the same seed gives the
+  // same figures bit for bit (the simulator's noise is a pure function of seed and pixel).
+  AcceptanceOptions options = SmallRun();
+  options.protocol.ball_bar_positions = 0;
+  options.protocol.plane_positions = 0;
+  options.protocol.sphere_positions = 1;
+  const Scene rig = MakeBuiltInScene("vdi-sphere");
+  const AcceptanceResult noisy = RunAcceptance(rig, options);
+  const AcceptanceResult again = RunAcceptance(rig, options);
+  options.noise = false;
+  const AcceptanceResult clean = RunAcceptance(rig, options);
+  EXPECT_GT(noisy.positions[0].measured.form_mm, clean.positions[0].measured.form_mm);
+  EXPECT_EQ(noisy.positions[0].measured.form_mm, again.positions[0].measured.form_mm);
+  EXPECT_EQ(noisy.positions[0].measured.size_mm, again.positions[0].measured.size_mm);
+}
+
+TEST(Acceptance, VerdictsFollowTheMpes) {
+  AcceptanceResult result;
+  const auto add = [&](ArtefactKind kind, double main, double form) {
+    PositionResult r;
+    r.position.kind = kind;
+    r.position.diameter_mm = 30.0;
+    r.position.length_mm = 100.0;
+    r.measured.size_mm = kind == ArtefactKind::kSphere ? main : NAN;
+    r.measured.form_mm = kind == ArtefactKind::kSphere ? form : NAN;
+    r.measured.spacing_mm = kind == ArtefactKind::kBallBar ? main : NAN;
+    r.measured.flatness_mm = kind == ArtefactKind::kPlane ? main : NAN;
+    result.positions.push_back(r);
+  };
+  add(ArtefactKind::kSphere, -0.004, 0.010);
+  add(ArtefactKind::kSphere, 0.002, 0.012);
+  add(ArtefactKind::kBallBar, -0.006, NAN);
+  add(ArtefactKind::kPlane, 0.020, NAN);
+
+  JudgePositions({}, &result);  // no MPE: figures, no verdict
+  EXPECT_DOUBLE_EQ(result.summary.max_abs_size_mm, 0.004);
+  EXPECT_DOUBLE_EQ(result.summary.max_form_mm, 0.012);
+  EXPECT_DOUBLE_EQ(result.summary.max_abs_spacing_mm, 0.006);
+  EXPECT_DOUBLE_EQ(result.summary.max_flatness_mm, 0.020);
+  EXPECT_FALSE(result.summary.any_mpe);
+  EXPECT_TRUE(result.summary.pass);
+
+  MaximumPermissibleErrors mpe;
+  mpe.size = ParseMpeLimit("0.005", "P_S");
+  mpe.form = ParseMpeLimit("0.011", "P_F");            // sphere 2 fails on form alone
+  mpe.spacing = ParseMpeLimit("0.001+L/20000", "SD");  // 0.006 at L = 100 mm: met at equality
+  mpe.flatness = ParseMpeLimit("0.019", "F");          // the plate fails
+  JudgePositions(mpe, &result);
+  EXPECT_TRUE(result.positions[0].pass);
+  EXPECT_FALSE(result.positions[1].pass);
+  EXPECT_TRUE(result.positions[1].main.pass);
+  EXPECT_FALSE(result.positions[1].form.pass);
+  EXPECT_TRUE(result.positions[2].pass);
+  EXPECT_DOUBLE_EQ(result.positions[2].main.limit_mm, 0.006);
+  EXPECT_FALSE(result.positions[3].pass);
+  EXPECT_EQ(result.summary.failed_positions, 2);
+  EXPECT_FALSE(result.summary.pass);
+  EXPECT_TRUE(result.summary.any_mpe);
+  EXPECT_EQ(result.ToJson()["summary"]["verdict"], "fail");
+
+  // A position without a fit fails a given MPE and leaves the worst figure unknown.
+  result.positions[0].measured.size_mm = NAN;
+  JudgePositions(mpe, &result);
+  EXPECT_FALSE(result.positions[0].pass);
+  EXPECT_TRUE(std::isnan(result.summary.max_abs_size_mm));
+}
+
+TEST(Acceptance, BadInputsAreNamed) {
+  const Scene rig = MakeBuiltInScene("vdi-sphere");
+  AcceptanceOptions options = SmallRun();
+  options.mpe.size.a_mm = -0.01;
+  EXPECT_EQ(Message([&] { RunAcceptance(rig, options); }),
+            "acceptance: mpe: P_S: a must be finite and >= 0 (got -0.01)");
+  options = SmallRun();
+  options.protocol.sphere_positions = 0;
+  options.protocol.ball_bar_positions = 0;
+  options.protocol.plane_positions = 0;
+  EXPECT_EQ(Message([&] { RunAcceptance(rig, options); }),
+            "acceptance: protocol: sphere_positions, ball_bar_positions, plane_positions: all "
+            "0, at least one position is needed");
+  // A projector turned away from the camera's field: no measuring volume.
+  Scene away = rig;
+  away.calibration.R =
+      Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitY()).toRotationMatrix() *
+      away.calibration.R;
+  EXPECT_EQ(Message([&] { RunAcceptance(away, SmallRun()); }),
+            "measuring volume is empty: the optical axes of camera and projector do not cross "
+            "in front of the camera (give near_mm and far_mm)");
+  options = SmallRun();
+  options.camera_width = 4;
+  EXPECT_EQ(Message([&] { RunAcceptance(rig, options); }),
+            "acceptance: camera_width must be 0 or >= 8, got 4");
+}
+
+// --- Part 3 ------------------------------------------------------------------------------
+
+// A view of the exact sphere from a camera at `eye` looking at the centre: the visible cap's
+// points (a Fibonacci lattice) in the view's frame, as a #P×1 map, and its world_from_view.
+View SphereView(const Eigen::Vector3d& center, double radius, const Eigen::Vector3d& eye) {
+  const Eigen::Vector3d z = (center - eye).normalized();
+  const Eigen::Vector3d x = z.unitOrthogonal();
+  Eigen::Matrix3d rotation;
+  rotation << x, z.cross(x), z;  // columns: view axes in the world
+  View view;
+  view.world_from_view = Eigen::Isometry3d::Identity();
+  view.world_from_view.linear() = rotation;
+  view.world_from_view.translation() = eye;
+  std::vector<cv::Vec3f> points;
+  const double golden = std::numbers::pi * (3.0 - std::sqrt(5.0));
+  const int n = 4000;
+  for (int i = 0; i < n; ++i) {
+    const double zz = 1.0 - 2.0 * (i + 0.5) / n;
+    const double r = std::sqrt(1.0 - zz * zz);
+    const Eigen::Vector3d d(r * std::cos(golden * i), r * std::sin(golden * i), zz);
+    const Eigen::Vector3d p = center + radius * d;
+    if (d.dot(eye - p) <= 0.0) continue;  // faces away from this view
+    const Eigen::Vector3d q = view.world_from_view.inverse() * p;
+    points.emplace_back(
+        static_cast<float>(q.x()), static_cast<float>(q.y()), static_cast<float>(q.z()));
+  }
+  view.xyz = cv::Mat_<cv::Vec3f>(points, true);
+  return view;
+}
+
+MultiViewPosition SphereAllRound(const Eigen::Vector3d& center, double diameter) {
+  MultiViewPosition p;
+  p.position.kind = ArtefactKind::kSphere;
+  p.position.centers = {center};
+  p.position.diameter_mm = diameter;
+  for (int k = 0; k < 4; ++k) {
+    const double a = k * std::numbers::pi / 2.0;
+    p.views.push_back(SphereView(
+        center, 0.5 * diameter, center + 300.0 * Eigen::Vector3d(std::sin(a), 0.3, std::cos(a))));
+  }
+  return p;
+}
+
+TEST(MergedViews, ConcatenatedExactViewsGiveZeroFigures) {
+  const Eigen::Vector3d center(0.0, 0.0, 0.0);
+  const std::vector<MultiViewPosition> positions = {SphereAllRound(center, 30.0)};
+  const AcceptanceResult result =
+      EvaluateMergedViews(positions, ConcatenateViews, MeasuringVolume{});
+  ASSERT_EQ(result.positions.size(), 1u);
+  const PositionResult& r = result.positions[0];
+  // float32 view coordinates at 300 mm from the eye: ~2e-5 mm rounding per point; the fit
+  // averages thousands of them, the range of residuals sees their extremes: 1e-4 mm.
+  EXPECT_NEAR(r.measured.size_mm, 0.0, kFloatTolMm);
+  EXPECT_LT(r.measured.form_mm, 1e-4);
+  EXPECT_GT(r.measured.points, 3000);  // the four caps overlap: more points than the sphere
+  EXPECT_EQ(result.part, "VDI/VDE 2634-3 (merged views)");
+}
+
+TEST(MergedViews, APoseErrorShowsInTheFormAndTheMergeFunctionIsUsed) {
+  const Eigen::Vector3d center(5.0, -3.0, 10.0);
+  std::vector<MultiViewPosition> positions = {SphereAllRound(center, 30.0)};
+  // One view registered 0.05 mm off along x: the merged surface is two offset caps, so the
+  // form error grows to about the offset and the size stays within it.
+  positions[0].views[1].world_from_view.translation().x() += 0.05;
+  const AcceptanceResult shifted =
+      EvaluateMergedViews(positions, ConcatenateViews, MeasuringVolume{});
+  EXPECT_GT(shifted.positions[0].measured.form_mm, 0.04);
+  EXPECT_LT(shifted.positions[0].measured.form_mm, 0.11);
+  EXPECT_LT(std::abs(shifted.positions[0].measured.size_mm), 0.05);
+
+  int calls = 0;
+  const MergeFunction first_view_only = [&](std::span<const View> views) {
+    ++calls;
+    return ConcatenateViews(views.first(1));
+  };
+  const AcceptanceResult one = EvaluateMergedViews(positions, first_view_only, MeasuringVolume{});
+  EXPECT_EQ(calls, 1);
+  EXPECT_LT(one.positions[0].measured.points, shifted.positions[0].measured.points / 2);
+  EXPECT_NEAR(one.positions[0].measured.size_mm, 0.0, kFloatTolMm);
+
+  std::vector<MultiViewPosition> empty = positions;
+  empty[0].views.clear();
+  EXPECT_EQ(Message([&] { EvaluateMergedViews(empty, ConcatenateViews, MeasuringVolume{}); }),
+            "merged views: sphere 1: no views");
+  EXPECT_EQ(Message([&] { EvaluateMergedViews(positions, MergeFunction{}, MeasuringVolume{}); }),
+            "merged views: no merge function given");
+}
+
+}  // namespace
+}  // namespace fringe
