@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdio>
+#include <numbers>
 #include <sstream>
 
 namespace fringe {
@@ -216,6 +217,74 @@ AcceptanceResult RunAcceptance(const Scene& rig,
   JudgePositions(options.mpe, &result);
   result.seconds = Seconds(start);
   return result;
+}
+
+std::vector<View> ScanFromPoses(const Scene& rig,
+                                const ArtefactPosition& position,
+                                std::span<const Eigen::Isometry3d> world_from_scanner,
+                                const AcceptanceOptions& options) {
+  std::string why;
+  if (!options.IsValid(&why)) FRINGE_THROW(InvalidArgumentError) << "scan from poses: " << why;
+  const Scene render_rig =
+      options.camera_width > 0 ? WithCameraWidth(rig, options.camera_width) : rig;
+  const std::vector<PatternSpec> patterns = MakePatternSet(options.patterns);
+  const Reconstructor reconstructor(render_rig.calibration, patterns, options.reconstruction);
+  ReconstructionWorkspace workspace;
+  Reconstruction reconstruction;
+  std::vector<View> views;
+  for (size_t k = 0; k < world_from_scanner.size(); ++k) {
+    const Eigen::Isometry3d scanner_from_world = world_from_scanner[k].inverse();
+    Scene scene;
+    scene.calibration = render_rig.calibration;
+    scene.illumination = render_rig.illumination;
+    scene.sensor = render_rig.sensor;
+    scene.camera = render_rig.camera;
+    scene.projector = render_rig.projector;
+    for (Primitive object : position.Primitives(options.protocol.albedo)) {
+      object.center = scanner_from_world * object.center;
+      object.rotation = scanner_from_world.linear() * object.rotation;
+      scene.objects.push_back(object);
+    }
+    scene.sensor.seed = options.seed + k;
+    if (!options.noise) {
+      scene.sensor.noise_model = NoiseModel::kGaussian;
+      scene.sensor.noise_sigma_dn = 0.0;
+    }
+    if (!scene.IsValid(&why)) {
+      FRINGE_THROW(InvalidArgumentError) << "scan from poses: view " << k << ": " << why;
+    }
+    const Simulation simulation = Simulate(scene, patterns);
+    reconstructor.Reconstruct(simulation.images, &workspace, &reconstruction);
+    View view;
+    reconstruction.xyz.copyTo(view.xyz);
+    view.world_from_view = world_from_scanner[k];
+    views.push_back(std::move(view));
+  }
+  return views;
+}
+
+std::vector<Eigen::Isometry3d> PosesAround(const Eigen::Vector3d& center,
+                                           double distance_mm,
+                                           int count,
+                                           double elevation_deg) {
+  std::vector<Eigen::Isometry3d> poses;
+  const double elevation = elevation_deg * std::numbers::pi / 180.0;
+  for (int k = 0; k < count; ++k) {
+    const double azimuth = 2.0 * std::numbers::pi * k / count;
+    const Eigen::Vector3d eye =
+        center + distance_mm * Eigen::Vector3d(std::cos(elevation) * std::sin(azimuth),
+                                               -std::sin(elevation),
+                                               -std::cos(elevation) * std::cos(azimuth));
+    const Eigen::Vector3d z = (center - eye).normalized();
+    const Eigen::Vector3d x = Eigen::Vector3d::UnitY().cross(z).normalized();
+    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+    pose.linear().col(0) = x;
+    pose.linear().col(1) = z.cross(x);
+    pose.linear().col(2) = z;
+    pose.translation() = eye;
+    poses.push_back(pose);
+  }
+  return poses;
 }
 
 std::vector<Eigen::Vector3d> ConcatenateViews(std::span<const View> views) {

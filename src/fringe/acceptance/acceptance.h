@@ -152,6 +152,24 @@ struct MultiViewPosition {
   std::vector<View> views;
 };
 
+/// Scans an artefact with the scanner at each of `world_from_scanner` (the camera's pose in
+/// the world frame of `position`): the artefact is moved into each camera frame, rendered
+/// with the rig (seed + view index) and reconstructed; each view is its point map and its
+/// pose. Options as RunAcceptance (volume, protocol and MPE unused). Throws
+/// InvalidArgumentError for an invalid rig or options.
+std::vector<View> ScanFromPoses(const Scene& rig,
+                                const ArtefactPosition& position,
+                                std::span<const Eigen::Isometry3d> world_from_scanner,
+                                const AcceptanceOptions& options = {});
+
+/// `count` scanner poses on a circle about `center` (world frame): each camera `distance_mm`
+/// from it, looking at it, `elevation_deg` above the x-z plane (towards -y), azimuths
+/// 360°/count apart starting on -z.
+std::vector<Eigen::Isometry3d> PosesAround(const Eigen::Vector3d& center,
+                                           double distance_mm,
+                                           int count,
+                                           double elevation_deg = 20.0);
+
 /// The Part 2 figures on merged data: for each position its views are merged by `merge` and
 /// measured as MeasureArtefact does, then judged against `mpe`. `volume` is reported only.
 /// Throws InvalidArgumentError when a position has no views, `merge` is empty, or the options

@@ -270,5 +270,36 @@ TEST(MergedViews, APoseErrorShowsInTheFormAndTheMergeFunctionIsUsed) {
             "merged views: no merge function given");
 }
 
+TEST(MergedViews, ScannerMovedAroundASphereMergesToTheSingleViewAccuracy) {
+  // The built-in rig (640 px, noise-free) scans a 30 mm sphere from three poses 120° apart;
+  // the views merged with their known poses cover far more of the sphere than one view and
+  // keep its accuracy: the figures of the merged surface stay within the bounds of the
+  // noise-free single view (|P_S| <= 2·rms, P_F <= 6·rms with the ~3 um deterministic
+  // along-ray RMS), where a pose error would split the caps.
+  AcceptanceOptions options;
+  options.camera_width = 640;
+  options.noise = false;
+  MultiViewPosition p;
+  p.position.kind = ArtefactKind::kSphere;
+  p.position.centers = {Eigen::Vector3d(0.0, 0.0, 0.0)};
+  p.position.diameter_mm = 30.0;
+  const std::vector<Eigen::Isometry3d> poses = PosesAround(p.position.centers[0], 350.0, 3);
+  p.views = ScanFromPoses(MakeBuiltInScene("vdi-sphere"), p.position, poses, options);
+  ASSERT_EQ(p.views.size(), 3u);
+  const std::vector<MultiViewPosition> positions = {p};
+  const AcceptanceResult merged =
+      EvaluateMergedViews(positions, ConcatenateViews, MeasuringVolume{});
+  const AcceptanceResult single = EvaluateMergedViews(
+      positions,
+      [](std::span<const View> views) { return ConcatenateViews(views.first(1)); },
+      MeasuringVolume{});
+  const PositionFigures& m = merged.positions[0].measured;
+  EXPECT_GT(m.points, 2.5 * single.positions[0].measured.points);
+  constexpr double kDeterministicRmsMm = 0.004;  // noise-free RMS at 640 px, ~3 um (above)
+  EXPECT_LE(std::abs(m.size_mm), 2.0 * kDeterministicRmsMm);
+  EXPECT_LE(m.form_mm, 6.0 * kDeterministicRmsMm);
+  EXPECT_NEAR((m.fitted_centers[0] - p.position.centers[0]).norm(), 0.0, kDeterministicRmsMm);
+}
+
 }  // namespace
 }  // namespace fringe
