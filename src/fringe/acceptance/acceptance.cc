@@ -63,6 +63,15 @@ std::string Text(double value_mm) {
   return buffer;
 }
 
+// The reconstruction options for the rig's images: a 10- or 12-bit sensor writes 16-bit
+// images whose full scale is 2^bits - 1 (as a scan manifest's significant_bits tells the CLI).
+ReconstructOptions ForSensor(ReconstructOptions options, const SensorOptions& sensor) {
+  if (options.decode.significant_bits == 0 && sensor.bit_depth > 8) {
+    options.decode.significant_bits = sensor.bit_depth;
+  }
+  return options;
+}
+
 }  // namespace
 
 bool AcceptanceOptions::IsValid(std::string* why) const {
@@ -163,7 +172,8 @@ AcceptanceResult RunAcceptance(const Scene& rig,
   const Scene render_rig =
       options.camera_width > 0 ? WithCameraWidth(rig, options.camera_width) : rig;
   const std::vector<PatternSpec> patterns = MakePatternSet(options.patterns);
-  const Reconstructor reconstructor(render_rig.calibration, patterns, options.reconstruction);
+  const Reconstructor reconstructor(
+      render_rig.calibration, patterns, ForSensor(options.reconstruction, render_rig.sensor));
   ReconstructionWorkspace workspace;
   Reconstruction reconstruction;
   Progress bar(progress, "acceptance", static_cast<long>(positions.size()));
@@ -228,7 +238,8 @@ std::vector<View> ScanFromPoses(const Scene& rig,
   const Scene render_rig =
       options.camera_width > 0 ? WithCameraWidth(rig, options.camera_width) : rig;
   const std::vector<PatternSpec> patterns = MakePatternSet(options.patterns);
-  const Reconstructor reconstructor(render_rig.calibration, patterns, options.reconstruction);
+  const Reconstructor reconstructor(
+      render_rig.calibration, patterns, ForSensor(options.reconstruction, render_rig.sensor));
   ReconstructionWorkspace workspace;
   Reconstruction reconstruction;
   std::vector<View> views;

@@ -38,6 +38,7 @@ struct AcceptanceOptions {
   MaximumPermissibleErrors mpe;  ///< default: none given (figures reported, no verdict).
   /// The projected sequence. Default 4-step × {1, 8, 64} along x.
   PatternSetOptions patterns;
+  /// The engine's options; decode.significant_bits 0 becomes the rig's sensor bit depth.
   ReconstructOptions reconstruction;
   /// Position i (0-based over all kinds) renders with sensor seed `seed + i`.
   uint64_t seed = 1;

@@ -1,6 +1,7 @@
 #include "fringe/acceptance/acceptance.h"
 
 #include "fringe/core/error.h"
+#include "fringe/eval/evaluate.h"
 #include "fringe/sim/scene.h"
 
 #include <Eigen/Geometry>
@@ -44,42 +45,60 @@ AcceptanceOptions SmallRun() {
 }
 
 TEST(Acceptance, NoiseFreeRunShowsOnlyTheDeterministicError) {
-  // Without sensor noise what is left is the scanner's deterministic error: the 8-bit
-  // projector image on its pixel grid and the 12-bit camera quantize the fringes, which at
-  // 640 px leaves an along-ray RMS of ~3 um against the exact surface (the run measures it:
-  // rms_mm). The figures must stay within what an error of that RMS can make:
-  //   |P_S| <= 2·rms  (a uniform radial offset of the RMS changes the diameter by 2·rms;
-  //                    measured 0.4·rms),
-  //   |SD|  <= 2·rms  (each fitted centre moves by at most about the RMS; measured 0.3·rms),
-  //   P_F, F <= 6·rms (the range of an error of RMS σ: 2√2·σ for a sinusoidal ripple,
-  //                    3.5·σ for a uniform one; measured 3.5 and 3.9·rms).
-  // 640 px, not 320: with one sample per pixel, a 320 px camera's 0.54 mm pixel footprint
-  // makes the simulator's single-sample footprint model shrink spheres by ~23 um (four
-  // samples per pixel remove it), which is not the scanner's error.
+  // Without sensor noise what is left is the scanner's deterministic error, mostly the 8-bit
+  // projector image: its quantization error, uniform with σ = 1/(255·√12) of full scale on a
+  // sinusoid of amplitude 0.5, acts on the phase as noise would (DESIGN.md §4):
+  // σ_φ = sqrt(2/N)·σ/0.5, σ_u = (W_p/periods)·σ_φ/(2π), σ_z = z²·σ_u/(f_p·b).
+  const Scene rig = MakeBuiltInScene("vdi-sphere");
+  const double sigma_pattern = 1.0 / (255.0 * std::sqrt(12.0));
+  const double sigma_phase = std::sqrt(2.0 / 4.0) * sigma_pattern / 0.5;
+  const double sigma_u = (1280.0 / 64.0) * sigma_phase / (2.0 * std::numbers::pi);
+  const double sigma_z = 350.0 * 350.0 * sigma_u / (1900.0 * 110.0);  // ≈ 3.0 um
+  // The figures must stay within what an error of that size can make: |P_S|, |SD| <= 2·σ_z
+  // (a uniform radial offset of 1·σ_z changes a diameter by 2·σ_z; measured 0.2-0.8·σ_z),
+  // P_F, F <= 8·σ_z (the range of ~10^4-10^5 Gaussian-like values is ±4.3σ; measured
+  // 4-5·σ_z). 640 px with one sample per pixel: a 320 px camera's footprint and supersampled
+  // pixels on the silhouette (mixed pixels) add tens of micrometres on spheres, a real
+  // effect of coarse pixels that this law does not cover.
   AcceptanceOptions options = SmallRun();
   options.camera_width = 640;
   options.noise = false;
-  const AcceptanceResult result = RunAcceptance(MakeBuiltInScene("vdi-sphere"), options);
+  std::vector<EvaluationReport> by_truth;  // eval's figures, segmented by the truth's ids
+  const auto observer = [&](const PositionData& data) {
+    by_truth.push_back(
+        Evaluate(data.reconstruction.xyz, data.reconstruction.valid, data.simulation.truth));
+  };
+  const AcceptanceResult result = RunAcceptance(rig, options, {}, observer);
   ASSERT_EQ(result.positions.size(), 4u);
-  for (const PositionResult& r : result.positions) {
+  for (size_t i = 0; i < result.positions.size(); ++i) {
+    const PositionResult& r = result.positions[i];
+    const EvaluationReport& truth_ids = by_truth[i];
     SCOPED_TRACE(r.position.Label());
     EXPECT_GT(r.measured.points, 2000);
-    ASSERT_LT(r.rms_mm, 0.005);  // the deterministic error itself: a few micrometres
-    const double rms = r.rms_mm;
+    // The engine sees the 12-bit images as 12-bit (significant bits from the rig's sensor):
+    // all lit pixels but the spheres' terminator band (~1 %) decode.
+    EXPECT_GT(r.completeness, 0.98);
     switch (r.position.kind) {
       case ArtefactKind::kSphere:
-        EXPECT_LE(std::abs(r.measured.size_mm), 2.0 * rms);
-        EXPECT_LE(r.measured.form_mm, 6.0 * rms);
+        EXPECT_LE(std::abs(r.measured.size_mm), 2.0 * sigma_z);
+        EXPECT_LE(r.measured.form_mm, 8.0 * sigma_z);
+        // The geometric segmentation finds what the truth's object ids give, so the figures
+        // agree with eval's (differences: points beyond 1.25 r, none here): 1e-4 mm.
+        EXPECT_NEAR(r.measured.size_mm, truth_ids.objects[0].size_error_mm, kTruthTolMm);
+        EXPECT_NEAR(r.measured.form_mm, truth_ids.objects[0].form_error_mm, kTruthTolMm);
         // The evaluation alone adds nothing: the same fits on the exact surface points.
         EXPECT_NEAR(r.truth.size_mm, 0.0, kTruthTolMm);
         EXPECT_NEAR(r.truth.form_mm, 0.0, kTruthTolMm);
         break;
       case ArtefactKind::kBallBar:
-        EXPECT_LE(std::abs(r.measured.spacing_mm), 2.0 * rms);
+        EXPECT_LE(std::abs(r.measured.spacing_mm), 2.0 * sigma_z);
+        EXPECT_NEAR(r.measured.spacing_mm, truth_ids.sphere_spacing_errors[0].second, kTruthTolMm);
         EXPECT_NEAR(r.truth.spacing_mm, 0.0, kTruthTolMm);
         break;
       case ArtefactKind::kPlane:
-        EXPECT_LE(r.measured.flatness_mm, 6.0 * rms);
+        // The plate fills the law's conditions: its along-ray RMS is σ_z within 25 %.
+        EXPECT_NEAR(r.rms_mm, sigma_z, 0.25 * sigma_z);
+        EXPECT_LE(r.measured.flatness_mm, 8.0 * sigma_z);
         EXPECT_NEAR(r.truth.flatness_mm, 0.0, kTruthTolMm);
         break;
     }
@@ -273,9 +292,10 @@ TEST(MergedViews, APoseErrorShowsInTheFormAndTheMergeFunctionIsUsed) {
 TEST(MergedViews, ScannerMovedAroundASphereMergesToTheSingleViewAccuracy) {
   // The built-in rig (640 px, noise-free) scans a 30 mm sphere from three poses 120° apart;
   // the views merged with their known poses cover far more of the sphere than one view and
-  // keep its accuracy: the figures of the merged surface stay within the bounds of the
-  // noise-free single view (|P_S| <= 2·rms, P_F <= 6·rms with the ~3 um deterministic
-  // along-ray RMS), where a pose error would split the caps.
+  // keep its accuracy: the figures of the merged surface stay within the noise-free
+  // single-view bounds of NoiseFreeRunShowsOnlyTheDeterministicError (|P_S| <= 2·σ_z,
+  // P_F <= 8·σ_z, σ_z ≈ 3 um the projector quantization's depth error), where a pose error
+  // would split the caps (previous test).
   AcceptanceOptions options;
   options.camera_width = 640;
   options.noise = false;
@@ -295,10 +315,10 @@ TEST(MergedViews, ScannerMovedAroundASphereMergesToTheSingleViewAccuracy) {
       MeasuringVolume{});
   const PositionFigures& m = merged.positions[0].measured;
   EXPECT_GT(m.points, 2.5 * single.positions[0].measured.points);
-  constexpr double kDeterministicRmsMm = 0.004;  // noise-free RMS at 640 px, ~3 um (above)
-  EXPECT_LE(std::abs(m.size_mm), 2.0 * kDeterministicRmsMm);
-  EXPECT_LE(m.form_mm, 6.0 * kDeterministicRmsMm);
-  EXPECT_NEAR((m.fitted_centers[0] - p.position.centers[0]).norm(), 0.0, kDeterministicRmsMm);
+  constexpr double kSigmaZMm = 0.003;  // σ_z of the projector's 8-bit quantization (above)
+  EXPECT_LE(std::abs(m.size_mm), 2.0 * kSigmaZMm);
+  EXPECT_LE(m.form_mm, 8.0 * kSigmaZMm);
+  EXPECT_NEAR((m.fitted_centers[0] - p.position.centers[0]).norm(), 0.0, kSigmaZMm);
 }
 
 }  // namespace
