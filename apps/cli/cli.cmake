@@ -9,6 +9,7 @@ add_executable(fringe
   register_command.cc
   merge_command.cc
   evaluate_command.cc
+  acceptance_command.cc
   calibrate_command.cc
   calibrate_gamma_command.cc
   calibrate_reference_plane_command.cc
@@ -26,6 +27,9 @@ if(FRINGE_BUILD_TESTS)
   add_test(NAME cli/cli_multiview_test
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_multiview_test.sh $<TARGET_FILE:fringe>)
   set_tests_properties(cli/cli_multiview_test PROPERTIES TIMEOUT 900)
+  add_test(NAME cli/cli_acceptance_test
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_acceptance_test.sh $<TARGET_FILE:fringe>)
+  set_tests_properties(cli/cli_acceptance_test PROPERTIES TIMEOUT 600)
   # The real capture: skipped (exit 77) when it is missing, see cli_real_capture_test.sh.
   add_test(NAME cli/cli_test/real-capture
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_real_capture_test.sh

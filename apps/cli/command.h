@@ -38,6 +38,7 @@ std::unique_ptr<Command> MakeRegisterCommand();
 std::unique_ptr<Command> MakeMergeCommand();
 std::unique_ptr<Command> MakeScan360Command();
 std::unique_ptr<Command> MakeEvaluateCommand();
+std::unique_ptr<Command> MakeAcceptanceCommand();
 std::unique_ptr<Command> MakeCalibrateCommand();
 std::unique_ptr<Command> MakeCalibrateGammaCommand();
 std::unique_ptr<Command> MakeCalibrateReferencePlaneCommand();

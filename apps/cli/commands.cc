@@ -13,6 +13,7 @@ std::vector<std::unique_ptr<Command>> MakeCommands() {
   commands.push_back(MakeMergeCommand());
   commands.push_back(MakeScan360Command());
   commands.push_back(MakeEvaluateCommand());
+  commands.push_back(MakeAcceptanceCommand());
   commands.push_back(MakeCalibrateCommand());
   commands.push_back(MakeCalibrateGammaCommand());
   commands.push_back(MakeCalibrateReferencePlaneCommand());
