@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/eval/evaluate.h"
+#include "fringe/sim/multiview.h"
 
 #include <algorithm>
 #include <chrono>
@@ -244,18 +245,21 @@ std::vector<View> ScanFromPoses(const Scene& rig,
   Reconstruction reconstruction;
   std::vector<View> views;
   for (size_t k = 0; k < world_from_scanner.size(); ++k) {
-    const Eigen::Isometry3d scanner_from_world = world_from_scanner[k].inverse();
-    Scene scene;
-    scene.calibration = render_rig.calibration;
-    scene.illumination = render_rig.illumination;
-    scene.sensor = render_rig.sensor;
-    scene.camera = render_rig.camera;
-    scene.projector = render_rig.projector;
-    for (Primitive object : position.Primitives(options.protocol.albedo)) {
-      object.center = scanner_from_world * object.center;
-      object.rotation = scanner_from_world.linear() * object.rotation;
-      scene.objects.push_back(object);
+    Scene unposed;
+    unposed.calibration = render_rig.calibration;
+    unposed.illumination = render_rig.illumination;
+    unposed.sensor = render_rig.sensor;
+    unposed.camera = render_rig.camera;
+    unposed.projector = render_rig.projector;
+    unposed.objects = position.Primitives(options.protocol.albedo);
+    if (unposed.illumination.reference_distance_mm == 0.0) {
+      // Light as in Part 2: the falloff's reference at the artefact's distance.
+      unposed.illumination.reference_distance_mm =
+          (render_rig.calibration.ProjectorCenterInCamera() -
+           world_from_scanner[k].inverse() * unposed.Center())
+              .norm();
     }
+    Scene scene = PosedScene(unposed, world_from_scanner[k].inverse());
     scene.sensor.seed = options.seed + k;
     if (!options.noise) {
       scene.sensor.noise_model = NoiseModel::kGaussian;
@@ -269,6 +273,13 @@ std::vector<View> ScanFromPoses(const Scene& rig,
     View view;
     reconstruction.xyz.copyTo(view.xyz);
     view.world_from_view = world_from_scanner[k];
+    view.camera = render_rig.calibration.camera;
+    if (simulation.truth.noise_sigma_dn > 0.0) {
+      view.sigma_mm = PredictRangeSigma(reconstructor,
+                                        reconstruction.xyz,
+                                        simulation.truth.modulation,
+                                        simulation.truth.noise_sigma_dn);
+    }
     views.push_back(std::move(view));
   }
   return views;

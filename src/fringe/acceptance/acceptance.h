@@ -138,6 +138,11 @@ Scene AcceptanceScene(const Scene& rig,
 struct View {
   cv::Mat_<cv::Vec3f> xyz;  ///< H×W, mm, view (camera) frame; NaN = no point.
   Eigen::Isometry3d world_from_view = Eigen::Isometry3d::Identity();
+  /// The camera that took the map (projective merges, e.g. TSDF fusion, need it); may be
+  /// left default for merges that use the points only.
+  PinholeModel camera;
+  /// H×W CV_32FC1 predicted along-ray noise σ_r, mm (PredictRangeSigma), or empty.
+  cv::Mat_<float> sigma_mm;
 };
 
 /// Merges views into one world-frame cloud (#P, mm). A registration/merging module supplies
@@ -154,10 +159,10 @@ struct MultiViewPosition {
 };
 
 /// Scans an artefact with the scanner at each of `world_from_scanner` (the camera's pose in
-/// the world frame of `position`): the artefact is moved into each camera frame, rendered
-/// with the rig (seed + view index) and reconstructed; each view is its point map and its
-/// pose. Options as RunAcceptance (volume, protocol and MPE unused). Throws
-/// InvalidArgumentError for an invalid rig or options.
+/// the world frame of `position`): the artefact is moved into each camera frame (sim's
+/// PosedScene), rendered with the rig (seed + view index) and reconstructed; each view is its
+/// point map, its pose, the camera and the predicted noise of its points. Options as RunAcceptance
+/// (volume, protocol and MPE unused). Throws InvalidArgumentError for an invalid rig or options.
 std::vector<View> ScanFromPoses(const Scene& rig,
                                 const ArtefactPosition& position,
                                 std::span<const Eigen::Isometry3d> world_from_scanner,
