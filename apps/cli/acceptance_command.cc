@@ -63,6 +63,12 @@ class AcceptanceCommand : public Command {
            "--far", job_.options.volume.far_mm, "measuring volume far depth, mm (0 = automatic)")
         ->capture_default_str();
     sub->add_flag("--no-pictures", no_pictures_, "no PNG pictures");
+    sub->add_option("--merged-views",
+                    job_.merged_views,
+                    "also Part 3 (VDI/VDE 2634-3): each sphere and ball-bar position scanned "
+                    "from N poses around it, fused by TSDF with the known poses (0 = Part 2 "
+                    "only). Example: --merged-views 4")
+        ->capture_default_str();
     pattern_flags_.Add(sub);
     return sub;
   }

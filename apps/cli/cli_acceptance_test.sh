@@ -48,6 +48,24 @@ check "rig file mpe used" "$py" -c "
 import json, sys; r = json.load(open('$work/rig/acceptance.json'))
 sys.exit(0 if r['mpe_mm']['P_F'] == 0.5 and r['summary']['verdict'] == 'pass' else 1)"
 
+# Part 3: one sphere and one ball bar, each scanned from 3 poses around it and fused by TSDF.
+check "merged views" "$fringe" -q acceptance --scanner vdi-sphere -o "$work/p3" --camera-width 320 \
+  --positions 1 --ball-bar-positions 1 --plane-positions 0 --merged-views 3 --no-pictures \
+  --mpe-ps 0.2 --mpe-sd 0.1
+check "part3 figures" "$py" -c "
+import json, sys
+r = json.load(open('$work/p3/acceptance.json')); p3 = r['part3']
+print(p3['summary'], [p['measured']['points'] for p in p3['positions']])
+kinds = [p['kind'] for p in p3['positions']]
+ok = p3['guideline'].startswith('VDI/VDE 2634-3') and kinds == ['sphere', 'ball-bar']
+ok = ok and p3['views_per_position'] == 3 and p3['summary']['verdict'] == 'pass'
+ok = ok and abs(p3['summary']['max_abs_P_S_mm']) < 0.2 and abs(p3['summary']['max_abs_SD_mm']) < 0.1
+sys.exit(0 if ok else 1)"
+check "html part 3" grep -q "Part 3: merged views" "$work/p3/acceptance.html"
+check "bad merged views" expect_error 'merged_views must be 0 (Part 2 only) or >= 2, got 1' \
+  acceptance --scanner vdi-sphere -o "$work/x" --camera-width 320 --positions 1 \
+  --ball-bar-positions 0 --plane-positions 0 --merged-views 1
+
 check "bad mpe" expect_error '--mpe-sd: expected A or A+L/K with A >= 0 and K > 0 (mm), got "abc"' \
   acceptance --scanner vdi-sphere -o "$work/x" --mpe-sd abc
 check "zero positions" expect_error \

@@ -6,4 +6,4 @@ fringe_add_module(NAME jobs
   PUBLIC_DEPS fringe::pipeline fringe::decode fringe::io fringe::geometry fringe::pattern fringe::mesh fringe::register fringe::merge
               fringe::acceptance
               nlohmann_json::nlohmann_json
-  PRIVATE_DEPS fringe::sim fringe::calib fringe::eval opencv_imgcodecs opencv_imgproc)
+  PRIVATE_DEPS fringe::sim fringe::calib fringe::eval fringe::merge opencv_imgcodecs opencv_imgproc)

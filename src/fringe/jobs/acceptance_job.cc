@@ -7,6 +7,7 @@
 #include "fringe/io/file_util.h"
 #include "fringe/io/json_util.h"
 #include "fringe/jobs/jobs_internal.h"
+#include "fringe/merge/tsdf.h"
 #include "fringe/sim/scene.h"
 
 #include <opencv2/imgcodecs.hpp>
@@ -17,6 +18,7 @@
 #include <cstdio>
 #include <fstream>
 #include <numbers>
+#include <optional>
 #include <sstream>
 
 namespace fringe {
@@ -85,6 +87,51 @@ nlohmann::json RigJson(const Rig& rig, const MeasuringVolume& volume) {
             {"noise_model", ToString(rig.scene.sensor.noise_model)},
             {"noise_sigma_dn", rig.scene.sensor.noise_sigma_dn}}},
           {"projector_sampling", ToString(rig.scene.projector.sampling)}};
+}
+
+// --- Part 3 ------------------------------------------------------------------------------------
+
+// The views fused by merge/'s TSDF with their known poses; the surface's vertices.
+std::vector<Eigen::Vector3d> MergeByTsdf(std::span<const View> views) {
+  std::vector<MergeView> merge_views;
+  for (const View& view : views) {
+    MergeView m;
+    m.map.xyz = view.xyz;
+    m.camera = view.camera;
+    m.world_from_view = view.world_from_view;
+    if (!view.sigma_mm.empty()) m.sigma = view.sigma_mm;
+    merge_views.push_back(std::move(m));
+  }
+  const SurfaceMesh mesh = MergeTsdf(merge_views);
+  std::vector<Eigen::Vector3d> points;
+  points.reserve(mesh.vertices.size());
+  for (const Eigen::Vector3f& v : mesh.vertices) points.push_back(v.cast<double>());
+  return points;
+}
+
+// Part 3 on the sphere and ball-bar positions of `part2`: each scanned from `views` poses
+// around it and fused.
+AcceptanceResult RunMergedViews(const Scene& rig,
+                                const AcceptanceResult& part2,
+                                const AcceptanceOptions& options,
+                                int views,
+                                const ProgressCallback& progress) {
+  std::vector<MultiViewPosition> positions;
+  for (const PositionResult& r : part2.positions) {
+    if (r.position.kind != ArtefactKind::kPlane) positions.push_back({r.position, {}});
+  }
+  Progress bar(progress, "acceptance part 3", static_cast<long>(positions.size()));
+  const double distance = part2.volume.Center().norm();
+  for (size_t i = 0; i < positions.size(); ++i) {
+    const ArtefactPosition& p = positions[i].position;
+    Eigen::Vector3d centre = Eigen::Vector3d::Zero();
+    for (const Eigen::Vector3d& c : p.centers) centre += c / static_cast<double>(p.centers.size());
+    AcceptanceOptions view_options = options;
+    view_options.seed = options.seed + 1000 * (i + 1);  // streams apart from Part 2's
+    positions[i].views = ScanFromPoses(rig, p, PosesAround(centre, distance, views), view_options);
+    bar.Advance();
+  }
+  return EvaluateMergedViews(positions, MergeByTsdf, part2.volume, options.figures, options.mpe);
 }
 
 // --- pictures ----------------------------------------------------------------------------------
@@ -604,6 +651,34 @@ std::string Html(const AcceptanceResult& result,
               has("figure_F.png"));
   if (!has("volume_plane.png").empty())
     h << "<p><img src=\"volume_plane.png\" alt=\"volume\"></p>\n";
+  if (report.contains("part3")) {
+    const nlohmann::json& p3 = report["part3"];
+    h << "<h2>Part 3: merged views (VDI/VDE 2634-3)</h2>\n<p>Each sphere and ball-bar position "
+         "scanned from "
+      << p3["views_per_position"].get<int>()
+      << " scanner poses around it, fused with the known "
+         "poses by "
+      << Escape(p3["merge"].get<std::string>()) << "; the figures on the fused surface's vertices. "
+      << "Verdict: <b class=\"" << p3["summary"]["verdict"].get<std::string>() << "\">"
+      << p3["summary"]["verdict"].get<std::string>() << "</b></p>\n";
+    h << "<table><tr><th>position</th><th>figure</th><th>value (µm)</th><th>MPE (µm)</th>"
+         "<th>P_F (µm)</th><th>points</th><th>verdict</th></tr>\n";
+    for (const nlohmann::json& row : p3["positions"]) {
+      const nlohmann::json& v = row["verdict"];
+      const auto um = [](const nlohmann::json& x) {
+        return x.is_number() ? Fixed(x.get<double>() * 1000.0, 2) : std::string("n/a");
+      };
+      const std::string verdict_text =
+          row["pass"].get<bool>() ? v["verdict"].get<std::string>() : std::string("fail");
+      h << "<tr><td>" << Escape(row["label"].get<std::string>()) << "</td><td>"
+        << v["figure"].get<std::string>() << "</td><td class=num>" << um(v["value_mm"])
+        << "</td><td class=num>" << um(v["mpe_mm"]) << "</td><td class=num>"
+        << um(row["measured"]["P_F_mm"]) << "</td><td class=num>"
+        << row["measured"]["points"].get<int>() << "</td><td class=" << verdict_text << ">"
+        << verdict_text << "</td></tr>\n";
+    }
+    h << "</table>\n";
+  }
   h << "<p>acceptance.json holds every figure. Reproduce: <code>"
     << Escape(report["command"].get<std::string>()) << "</code></p>\n</body></html>\n";
   return h.str();
@@ -623,6 +698,10 @@ std::string PatternText(const PatternSetOptions& set) {
 nlohmann::json RunAcceptanceJob(const AcceptanceJob& job, const ProgressCallback& progress) {
   if (job.output.empty())
     FRINGE_THROW(InvalidArgumentError) << "acceptance: an output folder is needed";
+  if (job.merged_views < 0 || job.merged_views == 1) {
+    FRINGE_THROW(InvalidArgumentError)
+        << "acceptance: merged_views must be 0 (Part 2 only) or >= 2, got " << job.merged_views;
+  }
   const Rig rig = LoadRig(job.scanner);
   AcceptanceOptions options = job.options;
   if (!rig.mpe.is_null()) {
@@ -649,6 +728,10 @@ nlohmann::json RunAcceptanceJob(const AcceptanceJob& job, const ProgressCallback
     worst = &worst_copy;
   };
   const AcceptanceResult result = RunAcceptance(rig.scene, options, progress, observer);
+  std::optional<AcceptanceResult> part3;
+  if (job.merged_views > 0) {
+    part3 = RunMergedViews(rig.scene, result, options, job.merged_views, progress);
+  }
 
   io_internal::CreateFolder(job.output);
   nlohmann::json report = result.ToJson();
@@ -658,6 +741,7 @@ nlohmann::json RunAcceptanceJob(const AcceptanceJob& job, const ProgressCallback
   command << "fringe acceptance --scanner " << job.scanner << " -o " << job.output.string()
           << " --seed " << options.seed;
   if (!options.noise) command << " --noise-free";
+  if (job.merged_views > 0) command << " --merged-views " << job.merged_views;
   if (options.camera_width > 0) command << " --camera-width " << options.camera_width;
   command << " --positions " << options.protocol.sphere_positions;
   if (options.protocol.ball_bar_positions != 7) {
@@ -728,6 +812,13 @@ nlohmann::json RunAcceptanceJob(const AcceptanceJob& job, const ProgressCallback
   }
   report["pictures"] = pictures;
   report["brief"] = result.BriefReport();
+  if (part3) {
+    report["part3"] = part3->ToJson();
+    report["part3"]["views_per_position"] = job.merged_views;
+    report["part3"]["merge"] =
+        "merge/ TSDF (MergeTsdf, automatic voxel and truncation), known poses";
+    report["brief"] = report["brief"].get<std::string>() + part3->BriefReport();
+  }
   jobs_internal::WriteReport(report, job.output / "acceptance.json");
   std::ofstream html(job.output / "acceptance.html");
   html << Html(result, report, pictures);

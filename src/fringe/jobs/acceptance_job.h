@@ -22,12 +22,18 @@ struct AcceptanceJob {
   std::filesystem::path output;  ///< report folder; created.
   AcceptanceOptions options;
   bool pictures = true;  ///< write the PNG pictures (and show them in the HTML).
+  /// > 0: also the Part 3 figures (VDI/VDE 2634-3): every sphere and ball-bar position scanned
+  /// from this many scanner poses around it (PosesAround at the volume's distance, 20° above),
+  /// the views fused with their known poses by merge/'s TSDF (MergeTsdf, automatic voxel) and
+  /// the figures measured on the fused surface's vertices. 0 (default): Part 2 only.
+  int merged_views = 0;
 };
 
 /// Runs the test and writes output/acceptance.json ("fringe-acceptance/1": the volume, every
 /// position with its figures and verdicts, the summary, the rig and the options),
 /// output/acceptance.html and, with `pictures`, volume_<kind>.png, figure_<figure>.png and
-/// residuals_worst_sphere.png. Returns the JSON. Throws InvalidArgumentError for an unknown
+/// residuals_worst_sphere.png; with merged_views also the "part3" object (the same layout).
+/// Returns the JSON. Throws InvalidArgumentError for an unknown
 /// scanner, invalid options or an empty measuring volume; IoError when a file cannot be
 /// written.
 nlohmann::json RunAcceptanceJob(const AcceptanceJob& job, const ProgressCallback& progress = {});
