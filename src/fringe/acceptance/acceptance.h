@@ -77,7 +77,7 @@ struct AcceptanceSummary {
   double max_form_mm = kNaN;         ///< max P_F.
   double max_abs_spacing_mm = kNaN;  ///< max |SD| over the ball-bar positions.
   double max_flatness_mm = kNaN;     ///< max F over the plane positions.
-  /// Worst measured minus worst truth figure of the same kind (for the noise-free check).
+  /// Worst |P_S| and |SD| of the truth figures: what the evaluation itself contributes.
   double max_abs_truth_size_mm = kNaN, max_abs_truth_spacing_mm = kNaN;
   int failed_positions = 0;
   /// Figures with an MPE and positions, all met. A figure without positions or without an

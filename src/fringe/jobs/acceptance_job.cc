@@ -196,8 +196,8 @@ std::pair<cv::Point, cv::Scalar> DrawArtefact(cv::Mat& image,
                                               const Panel& panel,
                                               const PositionResult& r) {
   const ArtefactPosition& p = r.position;
-  const cv::Scalar colour =
-      VerdictColour(r.main.pass && r.form.pass ? r.main : (!r.main.pass ? r.main : r.form));
+  // The verdict that decides the position: its main figure's, or P_F's when only that fails.
+  const cv::Scalar colour = VerdictColour(!r.main.pass || r.form.pass ? r.main : r.form);
   cv::Point label_at;
   if (p.kind == ArtefactKind::kPlane) {
     const Eigen::Vector3d w = p.normal.cross(p.length_axis).normalized();
