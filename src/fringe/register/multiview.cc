@@ -161,6 +161,12 @@ MultiviewRegistration RegisterMultiview(std::span<const SurfaceMesh> views,
         pairwise.Advance();
         continue;
       }
+      // A loop closure must keep its overlap at the final gate: pairs that overlap only at
+      // grazing angles (views 90° apart round a head) slide, and one such edge drags a view.
+      if (c.loop && edge.registration.fitness < options.min_overlap) {
+        pairwise.Advance();
+        continue;
+      }
       if (!edge.registration.reliable) {
         if (!c.loop) {
           FRINGE_THROW(InvalidArgumentError) << "multiview: views " << c.source << " and "
@@ -218,8 +224,12 @@ MultiviewRegistration RegisterMultiview(std::span<const SurfaceMesh> views,
   for (int i = 0; i < n; ++i) graph.nodes_.emplace_back(initial[i].matrix());
   for (const ViewEdge& e : out.edges) {
     const Eigen::Matrix4d t = e.registration.target_from_source.matrix();
-    const Eigen::Matrix6d information = reg::GetInformationMatrixFromPointClouds(
-        o3d[e.source], o3d[e.target], options.icp.max_correspondence_mm, t);
+    // The edge's own JᵀJ (point-to-plane residuals for every method but point-to-point): a
+    // pair of views that slides along a direction (a head turning about its axis seen from
+    // views 90° apart) informs the graph little along it. Open3D's
+    // GetInformationMatrixFromPointClouds counts point-to-point residuals and weighs every
+    // direction alike.
+    const Eigen::Matrix6d information = e.registration.information;
     graph.edges_.emplace_back(e.source, e.target, t, information, e.loop_closure, 1.0);
   }
   {

@@ -27,7 +27,8 @@ struct MultiviewOptions {
   double voxel_mm = 0.0;
   /// A pair (i, j) that is not consecutive becomes a loop-closure edge when at least this
   /// fraction of the smaller view lies within max_correspondence_mm of the other at the
-  /// initial poses and its ICP is reliable; in (0, 1].
+  /// initial poses, and its ICP is reliable and keeps a fitness of at least this at its final
+  /// (narrowest) gate; in (0, 1].
   double min_overlap = 0.3;
   /// Consecutive views (i, i + 1) form the odometry chain whatever their overlap (their
   /// registration must be reliable). false: every pair is judged by min_overlap alone.

@@ -125,7 +125,7 @@ MultiviewOptions Options() {
   MultiviewOptions options;
   options.icp.max_correspondence_mm = 1.5;
   options.icp.max_iterations = 100;
-  options.min_overlap = 0.5;
+  options.min_overlap = 0.4;  // neighbours 45° apart keep ~0.44 at the final gate
   options.icp.method = IcpMethod::kFiltered;
   return options;
 }

@@ -284,6 +284,7 @@ void FinishRegistration(const open3d::geometry::PointCloud& src,
   const Eigen::SelfAdjointEigenSolver<Eigen::Matrix<double, 6, 6>> eigen(jtj);
   const double condition = eigen.eigenvalues()(0) / eigen.eigenvalues()(5);
   out->covariance = sigma2 * jtj.inverse();
+  out->information = jtj;
   out->reliable = true;
   out->message.clear();
   if (out->fitness < options.min_fitness) {

@@ -112,6 +112,10 @@ struct Registration {
   /// reference model or a merged one): consistent with the observed errors for a noisy
   /// source (pairwise_test), about 2.6× optimistic in σ when the target is as noisy.
   Eigen::Matrix<double, 6, 6> covariance = Eigen::Matrix<double, 6, 6>::Zero();
+  /// JᵀJ of the same residuals (covariance = σ²·information⁻¹): what the pairs pin down,
+  /// direction by direction (a surface that slides along one direction has a small
+  /// eigenvalue there); the pose graph weighs the edge with it.
+  Eigen::Matrix<double, 6, 6> information = Eigen::Matrix<double, 6, 6>::Zero();
   bool reliable = false;     ///< fitness >= min_fitness and a well-conditioned covariance.
   std::string message;       ///< why not reliable; empty when it is.
   int iterations = 0;        ///< kFiltered: iterations run, all stages (others: 0).
