@@ -113,6 +113,8 @@ def main():
     ap.add_argument("--seeds", type=int, default=20)
     ap.add_argument("--starts", type=int, default=100)
     ap.add_argument("--scan", help="an existing scan-360 folder to reuse")
+    ap.add_argument("--steps", default="1,2", help="pairs this many views apart")
+    ap.add_argument("--voxel", type=float, default=0.0, help="mm; 0: 2 pixel footprints")
     ap.add_argument("--json")
     args = ap.parse_args()
     fringe = os.path.join(args.build, "apps/cli/fringe")
@@ -138,7 +140,7 @@ def main():
     fx = calib["camera"]["K"][0][0]
     ranges = np.linalg.norm(xyz0[np.isfinite(xyz0).all(axis=2)], axis=1)
     footprint = float(np.median(ranges)) / fx
-    voxel = 2.0 * footprint
+    voxel = args.voxel if args.voxel > 0 else 2.0 * footprint
     gate = 8.0 * voxel
     print(f"views {views}, predicted single-view sigma {sigma * 1000:.2f} um, voxel {voxel:.4f} mm, gate {gate:.3f} mm")
 
@@ -146,7 +148,9 @@ def main():
                ("Open3D", "point-to-point"), ("Open3D", "point-to-plane")]
     results = {f"{who} {m}": {"noise-free": [], "noisy": []} for who, m in methods}
     overlaps = []
-    pairs = [(k, (k + step) % views) for step in (1, 2) for k in range(0, views, max(1, views // args.pairs))][: 2 * args.pairs]
+    steps = [int(x) for x in args.steps.split(",")]
+    pairs = [(k, (k + step) % views) for step in steps
+             for k in range(0, views, max(1, views // args.pairs))][: len(steps) * args.pairs]
     for kind in ("noise-free", "noisy"):
         for s, t in pairs:
             source = downsample(view_points(folders[s], kind == "noise-free"), voxel)
@@ -183,6 +187,8 @@ def main():
         print(f"| {name} | {row['noise_free_median_deg']:.2e} | {row['noise_free_max_deg']:.2e} | {row['noise_free_max_um']:.3f} | "
               f"{row['noisy_median_deg']:.4f} | {row['noisy_max_deg']:.4f} | {row['noisy_median_um']:.2f} | {row['noisy_max_um']:.2f} |")
 
+    if args.seeds == 0 and args.starts == 0:
+        return
     # Covariance against the observed errors: Gaussian noise of the predicted σ along the rays
     # on both views' exact points, a fresh draw per seed.
     s, t = pairs[0]

@@ -13,5 +13,14 @@ for b in phase unwrap geometry sim pipeline mesh; do
 done
 echo "## mesh kernels against Open3D"
 /usr/bin/python3 bench/mesh_peers.py --build "$build"
+if [ -x "$build/src/fringe/merge/merge_benchmark" ]; then
+  echo "## merge_benchmark"
+  "$build/src/fringe/merge/merge_benchmark" --benchmark_repetitions=5 --benchmark_report_aggregates_only=true
+fi
+echo "## TSDF fusion against Open3D"
+/usr/bin/python3 bench/merge_peers.py --tool "$build/src/fringe/merge/merge_tool" --repeat 5 --threads 2
+echo "## registration against Open3D (a 12-view turntable scan of the molar)"
+/usr/bin/python3 bench/register_peers.py --build "$build" --scene tooth-360 --views 12 --pairs 6 \
+  --seeds 20 --starts 100
 echo "## end to end against numpy"
 /usr/bin/python3 bench/compare_peers.py "$build"

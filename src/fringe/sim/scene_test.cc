@@ -509,7 +509,7 @@ TEST(BuiltInScene, UnknownNameListsTheNames) {
                    "unknown built-in scene \"teapot\" (expected one of: demo, sphere, plane, "
                    "ball-bar, jig, half-sphere, half-sphere-collimated, vdi-sphere, vdi-ball-bar, "
                    "vdi-plate, tooth, "
-                   "face, steps)");
+                   "face, steps, tooth-360, head-360)");
 }
 
 }  // namespace
