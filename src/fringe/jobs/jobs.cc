@@ -512,7 +512,8 @@ std::string SummarizeReport(const nlohmann::json& report) {
       }
       s << "registration " << g["edges"].size() << " edges (" << loops << " loop closures, "
         << pruned << " pruned), " << g.value("method", "") << " ICP";
-      if (g["ring_closure_before_deg"].is_number()) {
+      if (g["ring_closure_before_deg"].is_number() &&
+          std::isfinite(g["ring_closure_before_deg"].get<double>())) {
         s << ", ring closure before the pose graph " << g["ring_closure_before_deg"].get<double>()
           << " deg";
       }
