@@ -34,6 +34,18 @@ import sys, open3d as o3d
 m=o3d.io.read_triangle_mesh('$s/model.ply'); print('model', len(m.triangles))
 sys.exit(0 if len(m.triangles) > 10000 else 1)"
 
+# A free scanner pose list instead of the turntable: the first 4 true poses, reported 0.5° and
+# 0.05 mm off; registration takes them back under a tenth.
+"$py" -c "
+import json; p=json.load(open('$s/truth_poses.json')); p['views']=p['views'][:4]
+json.dump(p, open('$work/scanner.json', 'w'))"
+check "scan-360 scanner poses" "$fringe" -q scan-360 --scene tooth-360 --scanner-poses \
+  "$work/scanner.json" --pose-error 0.5 --pose-error-mm 0.05 --camera-width 320 -o "$work/free"
+check "scanner poses report" "$py" -c "
+import json,sys; p=json.load(open('$work/free/report.json'))['poses']
+print('scanner poses', p['worst_nominal_error_mm'], '->', p['worst_error_mm'])
+sys.exit(0 if p['worst_error_mm'] < 0.1 * p['worst_nominal_error_mm'] else 1)"
+
 # The same views merged by the merge command: from the scan folders with the registered poses
 # kept, and from the XYZ maps with the true poses by Poisson.
 check "merge scans" "$fringe" -q merge "$s"/view_00{0,1,2,3,4,5} --poses "$s/poses.json" \
