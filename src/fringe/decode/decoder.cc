@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
+#include "fringe/core/timing.h"
 #include "fringe/phase/noise_estimate.h"
 
 #include <algorithm>
@@ -16,10 +17,6 @@ namespace fringe {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double MsSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 // Without a projector size, Gray-code stripe centres are computed on an extent this large:
 // the half-pixel offset of the centres vanishes (it moves the rounding margin only).
@@ -432,7 +429,7 @@ void Decoder::Decode(std::span<const cv::Mat> images,
     candidates = std::move(pass.candidates);
     temporal = std::move(pass.temporal);
   }
-  out->summary.times.phase_ms = MsSince(t);
+  out->summary.times.phase_ms = MillisecondsSince(t);
   if (progress) progress->Advance();
 
   // Temporal unwrapping per axis (stage by stage), then the spatial consistency pass.
@@ -451,7 +448,7 @@ void Decoder::Decode(std::span<const cv::Mat> images,
                   &candidates,
                   &temporal,
                   out);
-      unwrap_ms += MsSince(u);
+      unwrap_ms += MillisecondsSince(u);
       NanWhereInvalid(result);  // the single pass guarantees it
     }
     const auto r = Clock::now();
@@ -464,7 +461,7 @@ void Decoder::Decode(std::span<const cv::Mat> images,
       consumer.revised->insert(
           consumer.revised->end(), out->unconfirmed.begin(), out->unconfirmed.end());
     }
-    repair_ms += MsSince(r);
+    repair_ms += MillisecondsSince(r);
   }
   out->summary.times.repair_ms = repair_ms;
   out->summary.times.unwrap_ms = unwrap_ms;

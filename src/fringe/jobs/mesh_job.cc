@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/names.h"
+#include "fringe/core/timing.h"
 #include "fringe/io/ply.h"
 #include "fringe/jobs/jobs_internal.h"
 #include "fringe/mesh/operations.h"
@@ -104,11 +105,6 @@ class Params {
   StepSpec parsed_;
   std::vector<std::string> known_;
 };
-
-double MillisecondsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
-}
 
 // The data between steps: an organized map until something needs triangles, then a mesh.
 struct Work {

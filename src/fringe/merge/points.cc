@@ -1,6 +1,7 @@
 #include "fringe/merge/points.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/timing.h"
 #include "fringe/merge/merge_internal.h"
 
 #include <chrono>
@@ -11,10 +12,6 @@ namespace fringe {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double MillisecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 void CheckInputs(std::span<const MergeView> views, const PoissonMergeOptions& options) {
   std::string why;

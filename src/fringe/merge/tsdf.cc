@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
+#include "fringe/core/timing.h"
 #include "fringe/merge/merge_internal.h"
 #include "fringe/mesh/open3d_internal.h"
 
@@ -24,10 +25,6 @@ namespace fringe {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double MillisecondsSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 bool FiniteAtLeast(double value, double low) { return std::isfinite(value) && value >= low; }
 

@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/names.h"
+#include "fringe/core/timing.h"
 #include "fringe/mesh/open3d_internal.h"
 
 #include <tbb/blocked_range.h>
@@ -23,11 +24,6 @@ constexpr NamedValue<OutlierMethod> kOutlierMethodNames[] = {
 };
 
 constexpr int kMaxWindowPx = 8;
-
-double MillisecondsSince(std::chrono::steady_clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - start)
-      .count();
-}
 
 bool InRange(const Eigen::Vector3f& p, const OutlierOptions& options) {
   if (!options.box.isEmpty() && !options.box.contains(p)) return false;

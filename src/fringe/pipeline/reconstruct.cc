@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/parallel.h"
+#include "fringe/core/timing.h"
 #include "fringe/io/scan.h"
 
 #include <tbb/enumerable_thread_specific.h>
@@ -19,10 +20,6 @@ namespace fringe {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-
-double MsSince(Clock::time_point start) {
-  return std::chrono::duration<double, std::milli>(Clock::now() - start).count();
-}
 
 int Extent(const Calibration& calibration, Axis axis) {
   return axis == Axis::kX ? calibration.projector.width : calibration.projector.height;
@@ -180,7 +177,7 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
     decoder_.Decode(images, &out->decoded, Decoder::RowConsumer{}, &bar);
     const auto t = Clock::now();
     TriangulateStage(buffers, out);
-    out->summary.times.triangulate_ms = MsSince(t);
+    out->summary.times.triangulate_ms = MillisecondsSince(t);
   }
   const DecodeTimes& decode_times = out->decoded.summary.times;
   out->summary.times.phase_ms = decode_times.phase_ms;
@@ -190,8 +187,8 @@ void Reconstructor::Reconstruct(std::span<const cv::Mat> images,
   const auto f = Clock::now();
   out->summary.points = out->summary.triangulation.points;
   FilterPointsStage(out);
-  out->summary.times.filter_ms = MsSince(f);
-  out->summary.times.total_ms = MsSince(start);
+  out->summary.times.filter_ms = MillisecondsSince(f);
+  out->summary.times.total_ms = MillisecondsSince(start);
   bar.Advance();
 }
 
@@ -255,7 +252,7 @@ void Reconstructor::ReconstructFused(std::span<const cv::Mat> images,
   for (const int index : revised) after += out->valid(index / size.width, index % size.width);
   points += after - before;
   out->summary.triangulation = {"fused", points.load(), static_cast<long>(revised.size())};
-  out->summary.times.triangulate_ms = MsSince(t);
+  out->summary.times.triangulate_ms = MillisecondsSince(t);
 }
 
 // Stage triangulate after decoding: the telecentric planes, column + row by least squares

@@ -1,6 +1,7 @@
 #include "fringe/register/multiview.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/timing.h"
 #include "fringe/mesh/open3d_internal.h"
 
 #include <open3d/geometry/KDTreeSearchParam.h>
@@ -19,11 +20,6 @@ namespace fringe {
 namespace {
 
 namespace reg = open3d::pipelines::registration;
-
-double Milliseconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since)
-      .count();
-}
 
 // Union-find over the views, for the connectivity check.
 int Root(std::vector<int>* parent, int i) {
@@ -179,7 +175,7 @@ MultiviewRegistration RegisterMultiview(std::span<const SurfaceMesh> views,
       pairwise.Advance();
     }
   }
-  out.pairwise_ms = Milliseconds(start);
+  out.pairwise_ms = MillisecondsSince(start);
 
   // Connectivity of the reliable edges.
   std::vector<int> parent(n);
@@ -247,7 +243,7 @@ MultiviewRegistration RegisterMultiview(std::span<const SurfaceMesh> views,
     optimise.Advance();
     open3d::utility::SetVerbosityLevel(verbosity);
   }
-  out.optimization_ms = Milliseconds(optimise_start);
+  out.optimization_ms = MillisecondsSince(optimise_start);
 
   // Open3D keeps the reference node where it started; copy the poses back.
   out.world_from_view.resize(n);
