@@ -2,6 +2,7 @@
 
 #include "fringe/core/error.h"
 #include "fringe/core/names.h"
+#include "fringe/core/timing.h"
 #include "fringe/io/calibration_io.h"
 #include "fringe/io/json_util.h"
 #include "fringe/io/ply.h"
@@ -33,21 +34,6 @@ constexpr NamedValue<MergeMethod> kMergeMethodNames[] = {
     {MergeMethod::kTsdf, "tsdf"},
     {MergeMethod::kPoisson, "poisson"},
 };
-
-double Milliseconds(std::chrono::steady_clock::time_point since) {
-  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - since)
-      .count();
-}
-
-nlohmann::json MatrixJson(const Eigen::MatrixXd& m) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (Eigen::Index r = 0; r < m.rows(); ++r) {
-    nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-    rows.push_back(row);
-  }
-  return rows;
-}
 
 double Median(std::vector<double> values) {
   if (values.empty()) return std::numeric_limits<double>::quiet_NaN();
@@ -173,7 +159,7 @@ MergeOutcome RegisterAndMerge(std::vector<PreparedView>& views,
                        {"inlier_rmse_mm", e.registration.inlier_rmse_mm},
                        {"correspondences", e.registration.correspondences},
                        {"iterations", e.registration.iterations},
-                       {"covariance", MatrixJson(e.registration.covariance)},
+                       {"covariance", jobs_internal::MatrixJson(e.registration.covariance)},
                        {"confidence", e.confidence},
                        {"pruned", e.pruned},
                        {"residual_deg", e.residual_deg},
@@ -312,30 +298,11 @@ ViewPoses ReadPosesJson(const fs::path& path) {
   for (size_t k = 0; k < views->size(); ++k) {
     const nlohmann::json& v = (*views)[k];
     const std::string where = file + ": views[" + std::to_string(k) + "]";
-    const nlohmann::json* m =
-        v.is_object() && v.contains("world_from_view") ? &v["world_from_view"] : nullptr;
-    if (m == nullptr || !m->is_array() || m->size() != 4) {
+    if (!v.is_object() || !v.contains("world_from_view")) {
       FRINGE_THROW(FormatError) << where << ".world_from_view: expected 4 rows of 4 numbers";
     }
-    Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-    for (int r = 0; r < 4; ++r) {
-      const nlohmann::json& row = (*m)[r];
-      if (!row.is_array() || row.size() != 4) {
-        FRINGE_THROW(FormatError) << where << ".world_from_view: expected 4 rows of 4 numbers";
-      }
-      for (int c = 0; c < 4; ++c) {
-        if (!row[c].is_number() || !std::isfinite(row[c].get<double>())) {
-          FRINGE_THROW(FormatError)
-              << where << ".world_from_view[" << r << "][" << c << "]: expected a finite number";
-        }
-        pose.matrix()(r, c) = row[c].get<double>();
-      }
-    }
-    const Eigen::Matrix3d rot = pose.linear();
-    if (!(rot.transpose() * rot).isIdentity(1e-6) || !(rot.determinant() > 0.0) ||
-        !pose.matrix().row(3).isApprox(Eigen::RowVector4d(0, 0, 0, 1))) {
-      FRINGE_THROW(FormatError) << where << ".world_from_view: not a rigid motion";
-    }
+    const Eigen::Isometry3d pose =
+        jobs_internal::RigidPoseFromJson(v["world_from_view"], where + ".world_from_view");
     poses.names.push_back(v.contains("name") && v["name"].is_string() ? v["name"].get<std::string>()
                                                                       : "");
     poses.world_from_view.push_back(pose);
@@ -346,8 +313,9 @@ ViewPoses ReadPosesJson(const fs::path& path) {
 void WritePosesJson(const ViewPoses& poses, const fs::path& path, const nlohmann::json& extra) {
   nlohmann::json views = nlohmann::json::array();
   for (size_t k = 0; k < poses.world_from_view.size(); ++k) {
-    views.push_back({{"name", k < poses.names.size() ? poses.names[k] : ""},
-                     {"world_from_view", MatrixJson(poses.world_from_view[k].matrix())}});
+    views.push_back(
+        {{"name", k < poses.names.size() ? poses.names[k] : ""},
+         {"world_from_view", jobs_internal::MatrixJson(poses.world_from_view[k].matrix())}});
   }
   nlohmann::json root = {{"format", "fringe-poses/1"}, {"views", views}};
   for (auto it = extra.begin(); it != extra.end(); ++it) root[it.key()] = it.value();
@@ -437,7 +405,7 @@ nlohmann::json RunMergeJob(const MergeJob& job, const ProgressCallback& progress
   report["format"] = "fringe-merge/1";
   report["views"] = views.size();
   report["model"]["file"] = job.output.string();
-  report["total_ms"] = Milliseconds(start);
+  report["total_ms"] = MillisecondsSince(start);
   jobs_internal::WriteReport(report, job.report);
   return report;
 }
@@ -497,11 +465,12 @@ nlohmann::json RunScan360Job(const Scan360Job& job, const ProgressCallback& prog
       posed.sensor.seed = scene.sensor.seed + job.seed * 1000 + static_cast<uint64_t>(k);
       const Simulation simulation = Simulate(posed, patterns);
       WriteSimulation(posed, patterns, simulation, folder);
-      simulate_ms += Milliseconds(t0);
+      simulate_ms += MillisecondsSince(t0);
       nlohmann::json pose = {
           {"format", "fringe-view-pose/1"},
-          {"world_from_view", MatrixJson(poses.world_from_view[k].matrix())},
-          {"nominal_world_from_view", MatrixJson(poses.nominal_world_from_view[k].matrix())}};
+          {"world_from_view", jobs_internal::MatrixJson(poses.world_from_view[k].matrix())},
+          {"nominal_world_from_view",
+           jobs_internal::MatrixJson(poses.nominal_world_from_view[k].matrix())}};
       if (!poses.angles_deg.empty()) {
         pose["angle_deg"] = poses.angles_deg[k];
         pose["nominal_angle_deg"] = poses.nominal_angles_deg[k];
@@ -509,7 +478,7 @@ nlohmann::json RunScan360Job(const Scan360Job& job, const ProgressCallback& prog
       jobs_internal::WriteReport(pose, folder / "pose.json");
       t0 = std::chrono::steady_clock::now();
       reconstructor.Reconstruct(simulation.images, &workspace, &r);
-      reconstruct_ms += Milliseconds(t0);
+      reconstruct_ms += MillisecondsSince(t0);
       WriteXyzMap(r.xyz, folder / "xyz.tiff");
       views.push_back(PrepareReconstruction(name, reconstructor, r, scene.sensor.bit_depth));
       if (views.back().cloud.vertices.empty()) {
@@ -620,7 +589,7 @@ nlohmann::json RunScan360Job(const Scan360Job& job, const ProgressCallback& prog
   report["accuracy"] = accuracy;
   report["times"] = {{"simulate_ms", simulate_ms},
                      {"reconstruct_ms", reconstruct_ms},
-                     {"total_ms", Milliseconds(start)}};
+                     {"total_ms", MillisecondsSince(start)}};
   jobs_internal::WriteReport(report, job.output / "report.json");
   return report;
 }

@@ -35,16 +35,6 @@ SurfaceMesh ReadView(const fs::path& path) {
   return ReadSurfaceMesh(path);
 }
 
-nlohmann::json MatrixJson(const Eigen::MatrixXd& m) {
-  nlohmann::json rows = nlohmann::json::array();
-  for (Eigen::Index r = 0; r < m.rows(); ++r) {
-    nlohmann::json row = nlohmann::json::array();
-    for (Eigen::Index c = 0; c < m.cols(); ++c) row.push_back(m(r, c));
-    rows.push_back(row);
-  }
-  return rows;
-}
-
 void ReadLandmarks(const fs::path& path,
                    std::vector<Eigen::Vector3d>* source,
                    std::vector<Eigen::Vector3d>* target) {
@@ -83,30 +73,9 @@ Eigen::Isometry3d ReadPoseJson(const fs::path& path) {
     FRINGE_THROW(FormatError) << path.string()
                               << ": expected \"target_from_source\" (or \"matrix\"): 4 rows of 4";
   }
-  Eigen::Matrix4d matrix;
-  for (int r = 0; r < 4; ++r) {
-    const nlohmann::json& row = (*m)[r];
-    if (!row.is_array() || row.size() != 4) {
-      FRINGE_THROW(FormatError) << path.string() << ": row " << r
-                                << " of the pose is not 4 numbers";
-    }
-    for (int c = 0; c < 4; ++c) {
-      if (!row[c].is_number()) {
-        FRINGE_THROW(FormatError) << path.string() << ": pose[" << r << "][" << c
-                                  << "] is not a number";
-      }
-      matrix(r, c) = row[c].get<double>();
-    }
-  }
-  const Eigen::Matrix3d rotation = matrix.topLeftCorner<3, 3>();
-  if (!matrix.allFinite() ||
-      (rotation.transpose() * rotation - Eigen::Matrix3d::Identity()).norm() > 1e-6 ||
-      rotation.determinant() < 0.0) {
-    FRINGE_THROW(FormatError) << path.string() << ": the pose's 3×3 part is not a rotation";
-  }
-  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  pose.matrix() = matrix;
-  return pose;
+  return jobs_internal::RigidPoseFromJson(
+      *m,
+      path.string() + ": " + (j.contains("target_from_source") ? "target_from_source" : "matrix"));
 }
 
 nlohmann::json RunRegisterJob(const RegisterJob& job, const ProgressCallback& progress) {
@@ -151,11 +120,11 @@ nlohmann::json RunRegisterJob(const RegisterJob& job, const ProgressCallback& pr
     report["search"] = job.global_search ? "global (FPFH + RANSAC), then ICP" : "ICP";
     report["method"] = IcpMethodName(job.options.method);
     report["kernel"] = RobustKernelName(job.options.kernel);
-    report["target_from_source"] = MatrixJson(r.target_from_source.matrix());
+    report["target_from_source"] = jobs_internal::MatrixJson(r.target_from_source.matrix());
     report["fitness"] = r.fitness;
     report["inlier_rmse_mm"] = r.inlier_rmse_mm;
     report["correspondences"] = r.correspondences;
-    report["covariance"] = MatrixJson(r.covariance);
+    report["covariance"] = jobs_internal::MatrixJson(r.covariance);
     report["reliable"] = r.reliable;
     report["message"] = r.message;
   } else {
@@ -163,7 +132,7 @@ nlohmann::json RunRegisterJob(const RegisterJob& job, const ProgressCallback& pr
       FRINGE_THROW(InvalidArgumentError) << "register: --no-icp needs --landmarks";
     }
     report["method"] = "landmarks";
-    report["target_from_source"] = MatrixJson(init.matrix());
+    report["target_from_source"] = jobs_internal::MatrixJson(init.matrix());
     report["reliable"] = true;
     report["message"] = "";
   }
