@@ -93,10 +93,10 @@ Calibration AimedCalibration(int cam_w,
 }
 
 // The set-up of the bench-top scenes: 1280×1024 camera (f = 2600 px) and 1280×800 projector
-// (f = 1900 px), both with mild distortion, the projector 110 mm to the right of the camera
-// with its optical axis through `aim_point`: an inspection head with a ~170 x 140 mm field at
-// 350 mm and a ~17° triangulation angle.
-Calibration BuiltInCalibration(const Eigen::Vector3d& aim_point) {
+// (f = 1900 px), both with mild distortion, the projector `baseline_mm` (110) to the right of
+// the camera with its optical axis through `aim_point`: an inspection head with a ~170 x 140 mm
+// field at 350 mm and a ~17° triangulation angle.
+Calibration BuiltInCalibration(const Eigen::Vector3d& aim_point, double baseline_mm = 110.0) {
   return AimedCalibration(1280,
                           1024,
                           2600.0,
@@ -105,7 +105,23 @@ Calibration BuiltInCalibration(const Eigen::Vector3d& aim_point) {
                           800,
                           1900.0,
                           {-0.03, 0.01, 0.0002, 0.0001, 0.0},
-                          Eigen::Vector3d(110.0, 0.0, 0.0),
+                          Eigen::Vector3d(baseline_mm, 0.0, 0.0),
+                          aim_point);
+}
+
+// The intraoral probe: 640×480 camera (f = 1000 px), 640×400 projector (f = 700 px), both
+// with some barrel distortion, the projector `baseline_mm` beside the camera aimed at
+// `aim_point`.
+Calibration IntraoralCalibration(double baseline_mm, const Eigen::Vector3d& aim_point) {
+  return AimedCalibration(640,
+                          480,
+                          1000.0,
+                          {-0.08, 0.03, 0.0, 0.0, 0.0},
+                          640,
+                          400,
+                          700.0,
+                          {-0.04, 0.01, 0.0, 0.0, 0.0},
+                          Eigen::Vector3d(baseline_mm, 0.0, 0.0),
                           aim_point);
 }
 
@@ -241,16 +257,7 @@ bool MakeExtendedScene(const std::string& name, Scene* scene) {
   }
   if (name == "tooth") {
     // Intraoral working distance: ≈ 16 × 12 mm field at 25 mm, projector 6 mm beside.
-    scene->calibration = AimedCalibration(640,
-                                          480,
-                                          1000.0,
-                                          {-0.08, 0.03, 0.0, 0.0, 0.0},
-                                          640,
-                                          400,
-                                          700.0,
-                                          {-0.04, 0.01, 0.0, 0.0, 0.0},
-                                          Eigen::Vector3d(6.0, 0.0, 0.0),
-                                          Eigen::Vector3d(0.0, 0.0, 25.0));
+    scene->calibration = IntraoralCalibration(6.0, Eigen::Vector3d(0.0, 0.0, 25.0));
     PhysicalDefaults(scene);
     scene->illumination.reference_distance_mm = 25.0;
     auto mesh = std::make_shared<TriangleMesh>(
@@ -263,16 +270,7 @@ bool MakeExtendedScene(const std::string& name, Scene* scene) {
     return true;
   }
   if (name == "face") {
-    scene->calibration = AimedCalibration(1280,
-                                          1024,
-                                          2600.0,
-                                          {-0.05, 0.02, 0.0005, -0.0003, 0.0},
-                                          1280,
-                                          800,
-                                          1900.0,
-                                          {-0.03, 0.01, 0.0002, 0.0001, 0.0},
-                                          Eigen::Vector3d(150.0, 0.0, 0.0),
-                                          Eigen::Vector3d(0.0, 0.0, 530.0));
+    scene->calibration = BuiltInCalibration(Eigen::Vector3d(0.0, 0.0, 530.0), 150.0);
     PhysicalDefaults(scene);
     scene->illumination.reference_distance_mm = 540.0;
     auto mesh = std::make_shared<TriangleMesh>(
@@ -292,28 +290,10 @@ bool MakeExtendedScene(const std::string& name, Scene* scene) {
     const Eigen::Vector3d centre(0.0, 0.0, tooth ? 36.0 : 620.0);
     if (tooth) {
       // The intraoral rig of "tooth" aimed further out: ≈ 23 × 17 mm at 36 mm.
-      scene->calibration = AimedCalibration(640,
-                                            480,
-                                            1000.0,
-                                            {-0.08, 0.03, 0.0, 0.0, 0.0},
-                                            640,
-                                            400,
-                                            700.0,
-                                            {-0.04, 0.01, 0.0, 0.0, 0.0},
-                                            Eigen::Vector3d(8.0, 0.0, 0.0),
-                                            centre);
+      scene->calibration = IntraoralCalibration(8.0, centre);
     } else {
       // The "face" rig aimed at the head: ≈ 300 × 240 mm at 620 mm.
-      scene->calibration = AimedCalibration(1280,
-                                            1024,
-                                            2600.0,
-                                            {-0.05, 0.02, 0.0005, -0.0003, 0.0},
-                                            1280,
-                                            800,
-                                            1900.0,
-                                            {-0.03, 0.01, 0.0002, 0.0001, 0.0},
-                                            Eigen::Vector3d(170.0, 0.0, 0.0),
-                                            centre);
+      scene->calibration = BuiltInCalibration(centre, 170.0);
     }
     PhysicalDefaults(scene);
     scene->illumination.reference_distance_mm = centre.z();
