@@ -73,6 +73,29 @@ ReconstructOptions ForSensor(ReconstructOptions options, const SensorOptions& se
   return options;
 }
 
+// The rig's optics, sensor and light with the artefact at `position` as its only objects, seen
+// from cam_from_world; noise seed `seed`, or no noise with options.noise off.
+Scene ArtefactScene(const Scene& rig,
+                    const ArtefactPosition& position,
+                    const Eigen::Isometry3d& cam_from_world,
+                    uint64_t seed,
+                    const AcceptanceOptions& options) {
+  Scene scene;
+  scene.calibration = rig.calibration;
+  scene.illumination = rig.illumination;
+  scene.sensor = rig.sensor;
+  scene.camera = rig.camera;
+  scene.projector = rig.projector;
+  scene.objects = position.Primitives(options.protocol.albedo);
+  scene = PosedScene(scene, cam_from_world);
+  scene.sensor.seed = seed;
+  if (!options.noise) {
+    scene.sensor.noise_model = NoiseModel::kGaussian;
+    scene.sensor.noise_sigma_dn = 0.0;
+  }
+  return scene;
+}
+
 }  // namespace
 
 bool AcceptanceOptions::IsValid(std::string* why) const {
@@ -137,21 +160,15 @@ Scene AcceptanceScene(const Scene& rig,
                       const ArtefactPosition& position,
                       int position_index,
                       const AcceptanceOptions& options) {
-  Scene scene;
-  scene.calibration = rig.calibration;
-  scene.illumination = rig.illumination;
-  scene.sensor = rig.sensor;
-  scene.camera = rig.camera;
-  scene.projector = rig.projector;
-  scene.objects = position.Primitives(options.protocol.albedo);
+  Scene scene = ArtefactScene(rig,
+                              position,
+                              Eigen::Isometry3d::Identity(),
+                              options.seed + static_cast<uint64_t>(position_index),
+                              options);
+  // One light level for every position: the falloff's reference at the volume's centre.
   if (scene.illumination.reference_distance_mm == 0.0) {
     scene.illumination.reference_distance_mm =
         (rig.calibration.ProjectorCenterInCamera() - volume.Center()).norm();
-  }
-  scene.sensor.seed = options.seed + static_cast<uint64_t>(position_index);
-  if (!options.noise) {
-    scene.sensor.noise_model = NoiseModel::kGaussian;
-    scene.sensor.noise_sigma_dn = 0.0;
   }
   return scene;
 }
@@ -245,26 +262,10 @@ std::vector<View> ScanFromPoses(const Scene& rig,
   Reconstruction reconstruction;
   std::vector<View> views;
   for (size_t k = 0; k < world_from_scanner.size(); ++k) {
-    Scene unposed;
-    unposed.calibration = render_rig.calibration;
-    unposed.illumination = render_rig.illumination;
-    unposed.sensor = render_rig.sensor;
-    unposed.camera = render_rig.camera;
-    unposed.projector = render_rig.projector;
-    unposed.objects = position.Primitives(options.protocol.albedo);
-    if (unposed.illumination.reference_distance_mm == 0.0) {
-      // Light as in Part 2: the falloff's reference at the artefact's distance.
-      unposed.illumination.reference_distance_mm =
-          (render_rig.calibration.ProjectorCenterInCamera() -
-           world_from_scanner[k].inverse() * unposed.Center())
-              .norm();
-    }
-    Scene scene = PosedScene(unposed, world_from_scanner[k].inverse());
-    scene.sensor.seed = options.seed + k;
-    if (!options.noise) {
-      scene.sensor.noise_model = NoiseModel::kGaussian;
-      scene.sensor.noise_sigma_dn = 0.0;
-    }
+    // Light as in Part 2 by default: the falloff's reference at the artefact's distance (the
+    // posed scene's centre, Scene::ReferenceDistanceMm).
+    const Scene scene = ArtefactScene(
+        render_rig, position, world_from_scanner[k].inverse(), options.seed + k, options);
     if (!scene.IsValid(&why)) {
       FRINGE_THROW(InvalidArgumentError) << "scan from poses: view " << k << ": " << why;
     }
