@@ -1,6 +1,7 @@
 #include "fringe/acceptance/acceptance.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/test_util.h"
 #include "fringe/eval/evaluate.h"
 #include "fringe/sim/scene.h"
 
@@ -23,15 +24,6 @@ constexpr double kFloatTolMm = 2e-5;
 // 2^-24·512 mm = 3.05e-5 mm: the range of residuals (P_F, F) of exact points spans up to about
 // one such step, and a fit of thousands of them moves by far less. 1e-4 mm = three steps.
 constexpr double kTruthTolMm = 1e-4;
-
-std::string Message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InvalidArgumentError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
 
 // A small run: the built-in VDI rig's camera at 320 px (f = 650 px), one position of each
 // kind beside a second sphere.
@@ -178,13 +170,13 @@ TEST(Acceptance, BadInputsAreNamed) {
   const Scene rig = MakeBuiltInScene("vdi-sphere");
   AcceptanceOptions options = SmallRun();
   options.mpe.size.a_mm = -0.01;
-  EXPECT_EQ(Message([&] { RunAcceptance(rig, options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { RunAcceptance(rig, options); }),
             "acceptance: mpe: P_S: a must be finite and >= 0 (got -0.01)");
   options = SmallRun();
   options.protocol.sphere_positions = 0;
   options.protocol.ball_bar_positions = 0;
   options.protocol.plane_positions = 0;
-  EXPECT_EQ(Message([&] { RunAcceptance(rig, options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { RunAcceptance(rig, options); }),
             "acceptance: protocol: sphere_positions, ball_bar_positions, plane_positions: all "
             "0, at least one position is needed");
   // A projector turned away from the camera's field: no measuring volume.
@@ -192,12 +184,12 @@ TEST(Acceptance, BadInputsAreNamed) {
   away.calibration.R =
       Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitY()).toRotationMatrix() *
       away.calibration.R;
-  EXPECT_EQ(Message([&] { RunAcceptance(away, SmallRun()); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { RunAcceptance(away, SmallRun()); }),
             "measuring volume is empty: the optical axes of camera and projector do not cross "
             "in front of the camera (give near_mm and far_mm)");
   options = SmallRun();
   options.camera_width = 4;
-  EXPECT_EQ(Message([&] { RunAcceptance(rig, options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { RunAcceptance(rig, options); }),
             "acceptance: camera_width must be 0 or >= 8, got 4");
 }
 
@@ -283,9 +275,11 @@ TEST(MergedViews, APoseErrorShowsInTheFormAndTheMergeFunctionIsUsed) {
 
   std::vector<MultiViewPosition> empty = positions;
   empty[0].views.clear();
-  EXPECT_EQ(Message([&] { EvaluateMergedViews(empty, ConcatenateViews, MeasuringVolume{}); }),
+  EXPECT_EQ(testing::ErrorMessage(
+                [&] { EvaluateMergedViews(empty, ConcatenateViews, MeasuringVolume{}); }),
             "merged views: sphere 1: no views");
-  EXPECT_EQ(Message([&] { EvaluateMergedViews(positions, MergeFunction{}, MeasuringVolume{}); }),
+  EXPECT_EQ(testing::ErrorMessage(
+                [&] { EvaluateMergedViews(positions, MergeFunction{}, MeasuringVolume{}); }),
             "merged views: no merge function given");
 }
 

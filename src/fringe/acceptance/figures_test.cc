@@ -1,6 +1,7 @@
 #include "fringe/acceptance/figures.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/test_util.h"
 
 #include <Eigen/Geometry>
 #include <gtest/gtest.h>
@@ -54,15 +55,6 @@ std::vector<Eigen::Vector3d> SpherePoints(const Eigen::Vector3d& center,
     points.push_back(center + (radius + offset) * directions[i]);
   }
   return points;
-}
-
-std::string Message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InvalidArgumentError& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 TEST(Figures, SphereFormAndSizeErrorsAreReproduced) {
@@ -189,11 +181,11 @@ TEST(Mpe, ParsesConstantsAndLengthDependentForms) {
   EXPECT_DOUBLE_EQ(linear.k, 5000.0);
   EXPECT_DOUBLE_EQ(linear.At(100.0), 0.05);
   EXPECT_EQ(linear.ToString(), "0.03 + L/5000");
-  EXPECT_EQ(Message([] { ParseMpeLimit("abc", "--mpe-sd"); }),
+  EXPECT_EQ(testing::ErrorMessage([] { ParseMpeLimit("abc", "--mpe-sd"); }),
             "--mpe-sd: expected A or A+L/K with A >= 0 and K > 0 (mm), got \"abc\"");
-  EXPECT_EQ(Message([] { ParseMpeLimit("-0.01", "--mpe-ps"); }),
+  EXPECT_EQ(testing::ErrorMessage([] { ParseMpeLimit("-0.01", "--mpe-ps"); }),
             "--mpe-ps: expected A or A+L/K with A >= 0 and K > 0 (mm), got \"-0.01\"");
-  EXPECT_EQ(Message([] { ParseMpeLimit("0.01+L/0", "--mpe-ps"); }),
+  EXPECT_EQ(testing::ErrorMessage([] { ParseMpeLimit("0.01+L/0", "--mpe-ps"); }),
             "--mpe-ps: expected A or A+L/K with A >= 0 and K > 0 (mm), got \"0.01+L/0\"");
 }
 
@@ -204,12 +196,13 @@ TEST(Mpe, ReadsTheJsonForms) {
   EXPECT_DOUBLE_EQ(mpe.size.At(0.0), 0.01);
   EXPECT_DOUBLE_EQ(mpe.spacing.At(100.0), 0.055);
   EXPECT_FALSE(mpe.flatness.Given());
-  EXPECT_EQ(
-      Message([] { MaximumPermissibleErrors::FromJson(nlohmann::json::parse(R"({"PS": 0.01})")); }),
-      "mpe_mm.PS: unknown key (expected P_F, P_S, SD or F)");
-  EXPECT_EQ(
-      Message([] { MaximumPermissibleErrors::FromJson(nlohmann::json::parse(R"({"F": -1})")); }),
-      "mpe_mm.F: expected A >= 0 and K > 0 (mm), got a = -1, K = inf");
+  EXPECT_EQ(testing::ErrorMessage([] {
+              MaximumPermissibleErrors::FromJson(nlohmann::json::parse(R"({"PS": 0.01})"));
+            }),
+            "mpe_mm.PS: unknown key (expected P_F, P_S, SD or F)");
+  EXPECT_EQ(testing::ErrorMessage(
+                [] { MaximumPermissibleErrors::FromJson(nlohmann::json::parse(R"({"F": -1})")); }),
+            "mpe_mm.F: expected A >= 0 and K > 0 (mm), got a = -1, K = inf");
 }
 
 TEST(Mpe, VerdictsCompareMagnitudesAndFailWithoutAFit) {

@@ -1,6 +1,7 @@
 #include "fringe/acceptance/protocol.h"
 
 #include "fringe/core/error.h"
+#include "fringe/core/test_util.h"
 #include "fringe/sim/scene.h"
 
 #include <gmock/gmock.h>
@@ -27,15 +28,6 @@ std::vector<ArtefactPosition> Of(const std::vector<ArtefactPosition>& all, Artef
     if (p.kind == kind) out.push_back(p);
   }
   return out;
-}
-
-std::string Message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InvalidArgumentError& e) {
-    return e.what();
-  }
-  return "(no error)";
 }
 
 TEST(Protocol, DefaultCountsAndSizesFollowTheGuideline) {
@@ -149,20 +141,20 @@ TEST(Protocol, BadOptionsAreNamed) {
   options.sphere_positions = 0;
   options.ball_bar_positions = 0;
   options.plane_positions = 0;
-  EXPECT_EQ(Message([&] { MakeProtocol(Volume(), options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { MakeProtocol(Volume(), options); }),
             "protocol: ProtocolOptions: sphere_positions, ball_bar_positions, plane_positions: "
             "all 0, at least one position is needed");
   options = {};
   options.sphere_diameter_fraction = 0.3;
-  EXPECT_EQ(Message([&] { MakeProtocol(Volume(), options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { MakeProtocol(Volume(), options); }),
             "protocol: ProtocolOptions: sphere_diameter_fraction must be in [0.1, 0.2], got 0.3");
   options = {};
   options.ball_bar_positions = 8;
-  EXPECT_EQ(Message([&] { MakeProtocol(Volume(), options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { MakeProtocol(Volume(), options); }),
             "protocol: ProtocolOptions: ball_bar_positions must be in [0, 7], got 8");
   options = {};
   options.ball_bar_length_fraction = 0.9;  // longer than the y-z section allows
-  EXPECT_THAT(Message([&] { MakeProtocol(Volume(), options); }),
+  EXPECT_THAT(testing::ErrorMessage([&] { MakeProtocol(Volume(), options); }),
               ::testing::MatchesRegex("ball-bar [0-9]: does not fit in the .* mm measuring "
                                       "volume \\(lower ball_bar_length_fraction\\)"));
 }

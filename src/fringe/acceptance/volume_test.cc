@@ -20,15 +20,6 @@ using ::testing::HasSubstr;
 // (0, 0, 350) mm (sim/scene_catalogue.cc).
 Calibration Rig() { return MakeBuiltInScene("vdi-sphere").calibration; }
 
-std::string Message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InvalidArgumentError& e) {
-    return e.what();
-  }
-  return "(no error)";
-}
-
 TEST(MeasuringVolume, WorkingDistanceIsWhereTheOpticalAxesCross) {
   // Both axes pass through the aim point exactly (principal points at the image centres,
   // where the distortion is zero): 1e-9 mm is rounding of the line-line solution.
@@ -98,7 +89,7 @@ TEST(MeasuringVolume, EmptyVolumesSayWhy) {
   Calibration away = Rig();
   away.R =
       Eigen::AngleAxisd(std::numbers::pi, Eigen::Vector3d::UnitY()).toRotationMatrix() * away.R;
-  EXPECT_EQ(Message([&] { ComputeMeasuringVolume(away); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { ComputeMeasuringVolume(away); }),
             "measuring volume is empty: the optical axes of camera and projector do not cross "
             "in front of the camera (give near_mm and far_mm)");
   // At 100-110 mm the projector (aimed at 350 mm from 110 mm aside) lights x = 45..112 mm,
@@ -106,9 +97,9 @@ TEST(MeasuringVolume, EmptyVolumesSayWhy) {
   MeasuringVolumeOptions close;
   close.near_mm = 100.0;
   close.far_mm = 110.0;
-  EXPECT_THAT(Message([&] { ComputeMeasuringVolume(Rig(), close); }),
+  EXPECT_THAT(testing::ErrorMessage([&] { ComputeMeasuringVolume(Rig(), close); }),
               HasSubstr("measuring volume is empty: the centre of the depth range ("));
-  EXPECT_THAT(Message([&] { ComputeMeasuringVolume(Rig(), close); }),
+  EXPECT_THAT(testing::ErrorMessage([&] { ComputeMeasuringVolume(Rig(), close); }),
               HasSubstr(" mm is outside the camera's or the projector's field"));
 }
 
@@ -116,12 +107,12 @@ TEST(MeasuringVolume, InvalidOptionsAreNamed) {
   MeasuringVolumeOptions options;
   options.near_mm = 400.0;
   options.far_mm = 300.0;
-  EXPECT_EQ(Message([&] { ComputeMeasuringVolume(Rig(), options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { ComputeMeasuringVolume(Rig(), options); }),
             "measuring volume: MeasuringVolumeOptions: near_mm, far_mm: expected both 0 "
             "(automatic) or 0 < near_mm < far_mm, got 400.000000 and 300.000000");
   options = {};
   options.depth_fraction = 0.0;
-  EXPECT_EQ(Message([&] { ComputeMeasuringVolume(Rig(), options); }),
+  EXPECT_EQ(testing::ErrorMessage([&] { ComputeMeasuringVolume(Rig(), options); }),
             "measuring volume: MeasuringVolumeOptions: depth_fraction must be in (0, 2], got "
             "0.000000");
 }

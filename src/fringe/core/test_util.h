@@ -1,6 +1,8 @@
 // Helpers for fringe's GoogleTest suites (not installed, not linked into the library).
 #pragma once
 
+#include "fringe/core/error.h"
+
 #include <gtest/gtest.h>
 
 #include <cstdint>
@@ -50,6 +52,17 @@ inline bool InRealCaptureSuite() {
   const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
   return info &&
          std::string(info->test_suite_name()).find(kRealCaptureSuiteMarker) != std::string::npos;
+}
+
+/// The message of the InvalidArgumentError `f` throws, or "(no InvalidArgumentError)": for
+/// EXPECT_EQ / EXPECT_THAT on a message, or a lambda that returns one.
+inline std::string ErrorMessage(const std::function<void()>& f) {
+  try {
+    f();
+  } catch (const InvalidArgumentError& e) {
+    return e.what();
+  }
+  return "(no InvalidArgumentError)";
 }
 
 /// A fresh empty temporary folder named after the current test.

@@ -41,15 +41,6 @@ PoissonMergeOptions FastOptions() {
   return options;
 }
 
-std::string Message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InvalidArgumentError& e) {
-    return e.what();
-  }
-  return "(no InvalidArgumentError)";
-}
-
 TEST(MergeViewPoints, SamplesAreTheViewsPointsInTheWorldFrameFacingTheirViews) {
   ViewSettings settings;
   settings.normals = true;
@@ -162,7 +153,7 @@ TEST(MergeViewPoints, ColoursOnlyWhenAskedAndEveryViewHasATexture) {
 TEST(MergePoissonErrors, ClearMessages) {
   const std::vector<MergeView> good = Views();
   const auto merge = [](std::vector<MergeView> views, PoissonMergeOptions options = {}) {
-    return Message([&] { MergePoisson(views, options); });
+    return testing::ErrorMessage([&] { MergePoisson(views, options); });
   };
   EXPECT_EQ(merge({}), "merge: no views");
   {
@@ -185,7 +176,8 @@ TEST(MergePoissonErrors, ClearMessages) {
     // The Poisson merge needs no camera: a camera of another size is not an error.
     std::vector<MergeView> views = good;
     for (MergeView& view : views) view.camera = PinholeModel{};
-    EXPECT_EQ(Message([&] { MergeViewPoints(views, {}); }), "(no InvalidArgumentError)");
+    EXPECT_EQ(testing::ErrorMessage([&] { MergeViewPoints(views, {}); }),
+              "(no InvalidArgumentError)");
   }
   PoissonMergeOptions options;
   options.stride = 0;

@@ -48,15 +48,6 @@ std::vector<Eigen::Vector3f> VerticesNear(const SurfaceMesh& mesh,
   return out;
 }
 
-std::string Message(const std::function<void()>& f) {
-  try {
-    f();
-  } catch (const InvalidArgumentError& e) {
-    return e.what();
-  }
-  return "(no InvalidArgumentError)";
-}
-
 // ---------------------------------------------------------------------------------------------
 // Accuracy and topology on the noise-free sphere
 
@@ -432,7 +423,7 @@ TEST(TsdfVolume, MemoryCapThrowsBeforeChangingTheVolume) {
   options.max_voxels = after_one;
   TsdfVolume volume(options);
   volume.Integrate(views[0]);
-  const std::string message = Message([&] { volume.Integrate(views[3]); });
+  const std::string message = testing::ErrorMessage([&] { volume.Integrate(views[3]); });
   EXPECT_EQ(message.rfind("merge: the volume would need ", 0), 0u) << message;
   EXPECT_NE(message.find(" M voxels (max_voxels = "), std::string::npos) << message;
   char suffix[96];
@@ -452,7 +443,7 @@ TEST(TsdfVolume, MemoryCapThrowsBeforeChangingTheVolume) {
 TEST(MergeTsdfErrors, ViewsAndOptionsAreCheckedWithClearMessages) {
   const std::vector<MergeView> good = Views();
   const auto merge = [](std::vector<MergeView> views, TsdfOptions options = {}) {
-    return Message([&] { MergeTsdf(views, options); });
+    return testing::ErrorMessage([&] { MergeTsdf(views, options); });
   };
   EXPECT_EQ(merge({}), "merge: no views");
   {
@@ -517,9 +508,9 @@ TEST(MergeTsdfErrors, ViewsAndOptionsAreCheckedWithClearMessages) {
             "merge: block_resolution must be in [4, 64], got 2");
   EXPECT_EQ(option([](TsdfOptions& o) { o.max_voxels = 0; }),
             "merge: max_voxels must be >= 1, got 0");
-  EXPECT_EQ(Message([] { TsdfVolume volume(TsdfOptions{.voxel_mm = -1}); }),
+  EXPECT_EQ(testing::ErrorMessage([] { TsdfVolume volume(TsdfOptions{.voxel_mm = -1}); }),
             "merge: voxel_mm must be >= 0 and finite, got -1");
-  EXPECT_EQ(Message([] { TsdfVolume().ExtractMesh(); }),
+  EXPECT_EQ(testing::ErrorMessage([] { TsdfVolume().ExtractMesh(); }),
             "merge: the volume holds no surface (no view integrated)");
 }
 
@@ -527,7 +518,7 @@ TEST(MergeTsdfErrors, TooSmallAVoxelHitsTheMemoryCap) {
   TsdfOptions options;
   options.voxel_mm = 0.01;  // 2500 voxels across the sphere.
   options.max_voxels = 10'000'000;
-  const std::string message = Message([&] { MergeTsdf(Views(), options); });
+  const std::string message = testing::ErrorMessage([&] { MergeTsdf(Views(), options); });
   EXPECT_EQ(message.rfind("merge: the volume would need ", 0), 0u) << message;
   EXPECT_NE(message.find("(max_voxels = 10 M); use a larger voxel_mm (now 0.01 mm) or raise "
                          "max_voxels"),
@@ -538,7 +529,7 @@ TEST(MergeTsdfErrors, TooSmallAVoxelHitsTheMemoryCap) {
 TEST(MergeTsdfErrors, SamplingNames) {
   EXPECT_EQ(ParseTsdfSampling("nearest"), TsdfSampling::kNearest);
   EXPECT_EQ(ParseTsdfSampling(ToString(TsdfSampling::kBilinear)), TsdfSampling::kBilinear);
-  EXPECT_EQ(Message([] { ParseTsdfSampling("cubic"); }),
+  EXPECT_EQ(testing::ErrorMessage([] { ParseTsdfSampling("cubic"); }),
             "unknown TSDF sampling \"cubic\" (expected one of nearest, bilinear)");
 }
 
