@@ -14,6 +14,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <memory>
 
 namespace fringe::register_internal {
 namespace {
@@ -108,20 +109,29 @@ struct Normal6 {
 
 }  // namespace
 
-Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
-                                 const open3d::geometry::PointCloud& source,
-                                 const open3d::geometry::PointCloud& target,
-                                 bool target_oriented,
-                                 const Eigen::Isometry3d& init,
-                                 const IcpOptions& options,
-                                 double* median_mm) {
-  const FilteredIcpOptions& f = options.filtered;
-  const size_t n = source.points_.size();
-
-  // Points: curvature and border tests, once.
+// What the stages of one registration share: the source points' normals and selection, the
+// target's k-d tree and the quadrics fitted so far.
+struct FilteredIcpState {
   std::vector<Eigen::Vector3d> normals;
+  std::vector<int> selected;
+  std::unique_ptr<open3d::geometry::KDTreeFlann> tree;
+  std::vector<LocalQuadric> quadrics;
+  std::vector<uint8_t> fitted;
+};
+
+void FilteredIcpStateDeleter::operator()(FilteredIcpState* state) const { delete state; }
+
+namespace {
+
+// The source points' curvature and border tests and the target's tree, once per registration.
+FilteredIcpStatePtr MakeState(const SurfaceMesh& source_mesh,
+                              const open3d::geometry::PointCloud& source,
+                              const open3d::geometry::PointCloud& target,
+                              const FilteredIcpOptions& f) {
+  FilteredIcpStatePtr state(new FilteredIcpState);
+  const size_t n = source.points_.size();
   std::vector<double> curvature;
-  SourceNormalsAndCurvature(source, f.neighbors, &normals, &curvature);
+  SourceNormalsAndCurvature(source, f.neighbors, &state->normals, &curvature);
   std::vector<uint8_t> border(n, 0);
   if (f.reject_border && !source_mesh.triangles.empty()) {
     const EdgeTopology topology = BuildEdgeTopology(source_mesh);
@@ -132,22 +142,44 @@ Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
       }
     }
   }
-  std::vector<int> selected;
-  selected.reserve(n);
+  state->selected.reserve(n);
   for (size_t i = 0; i < n; ++i) {
-    if (curvature[i] <= f.max_curvature && border[i] == 0) selected.push_back(static_cast<int>(i));
+    if (curvature[i] <= f.max_curvature && border[i] == 0) {
+      state->selected.push_back(static_cast<int>(i));
+    }
   }
+  state->tree = std::make_unique<open3d::geometry::KDTreeFlann>(target);
+  state->quadrics.resize(f.quadric ? target.points_.size() : 0);
+  state->fitted.assign(state->quadrics.size(), 0);
+  return state;
+}
+
+}  // namespace
+
+Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
+                                 const open3d::geometry::PointCloud& source,
+                                 const open3d::geometry::PointCloud& target,
+                                 bool target_oriented,
+                                 const Eigen::Isometry3d& init,
+                                 const IcpOptions& options,
+                                 double* median_mm,
+                                 FilteredIcpStatePtr* state) {
+  const FilteredIcpOptions& f = options.filtered;
+  const size_t n = source.points_.size();
+  if (!*state) *state = MakeState(source_mesh, source, target, f);
+  const std::vector<Eigen::Vector3d>& normals = (*state)->normals;
+  const std::vector<int>& selected = (*state)->selected;
+  const open3d::geometry::KDTreeFlann& tree = *(*state)->tree;
+  std::vector<LocalQuadric>& quadrics = (*state)->quadrics;
+  std::vector<uint8_t>& fitted = (*state)->fitted;
   // Signed normal comparison only when both views brought oriented normals.
   const bool oriented = target_oriented && source_mesh.normals.size() == n;
   const double min_cos = std::cos(f.max_normal_angle_deg * kDegree);
 
-  const open3d::geometry::KDTreeFlann tree(target);
   std::vector<int> match(selected.size(), -1);
   std::vector<double> residual(selected.size(), 0.0);
   std::vector<Eigen::Vector3d> gradient(selected.size(), Eigen::Vector3d::Zero());
-  // Quadrics of the target points that have been paired, fitted when first needed.
-  std::vector<LocalQuadric> quadrics(f.quadric ? target.points_.size() : 0);
-  std::vector<uint8_t> fitted(quadrics.size(), 0);
+  // Quadrics of the target points that have been paired are fitted when first needed.
   std::vector<int> to_fit;
   std::vector<double> abs_residual;
   abs_residual.reserve(selected.size());

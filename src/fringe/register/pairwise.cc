@@ -128,11 +128,12 @@ Registration RegisterStage(const SurfaceMesh& source,
                            bool target_oriented,
                            const Eigen::Isometry3d& init,
                            const IcpOptions& options,
-                           double* median_mm) {
+                           double* median_mm,
+                           register_internal::FilteredIcpStatePtr* filtered) {
   const bool plane = options.method != IcpMethod::kPointToPoint;
   if (options.method == IcpMethod::kFiltered) {
     return register_internal::RegisterFilteredIcp(
-        source, src, dst, target_oriented, init, options, median_mm);
+        source, src, dst, target_oriented, init, options, median_mm, filtered);
   }
   const reg::ICPConvergenceCriteria criteria(
       options.relative_fitness, options.relative_rmse, options.max_iterations);
@@ -217,13 +218,15 @@ Registration RegisterIcp(const SurfaceMesh& source,
   // that bias (multiview_test: 0.06 mm → 1e-4 mm on a 20 mm radius with a 1.5 mm gate).
   IcpOptions stage = options;
   double median_mm = 0.0;
-  Registration out = RegisterStage(source, src, dst, target_oriented, init, stage, &median_mm);
+  register_internal::FilteredIcpStatePtr filtered;  // shared by the filtered stages
+  Registration out =
+      RegisterStage(source, src, dst, target_oriented, init, stage, &median_mm, &filtered);
   for (int k = 0; k < options.refinement_stages; ++k) {
     const double gate = std::max(stage.max_correspondence_mm / 3.0, 3.0 * median_mm);
     if (!(gate < 0.9 * stage.max_correspondence_mm) || out.correspondences < 6) break;
     stage.max_correspondence_mm = gate;
-    Registration refined =
-        RegisterStage(source, src, dst, target_oriented, out.target_from_source, stage, &median_mm);
+    Registration refined = RegisterStage(
+        source, src, dst, target_oriented, out.target_from_source, stage, &median_mm, &filtered);
     if (refined.correspondences < 6) break;
     refined.iterations += out.iterations;
     out = std::move(refined);

@@ -5,6 +5,7 @@
 
 #include <open3d/geometry/PointCloud.h>
 
+#include <memory>
 #include <vector>
 
 namespace fringe::register_internal {
@@ -26,14 +27,23 @@ void FinishRegistration(const open3d::geometry::PointCloud& source,
                         Registration* out,
                         double* median_mm = nullptr);
 
-/// IcpMethod::kFiltered (filtered_icp.cc). `target` has normals; `target_oriented`: they
-/// came with the view (consistently oriented), not estimated.
+/// What the stages of one filtered registration share (filtered_icp.cc).
+struct FilteredIcpState;
+struct FilteredIcpStateDeleter {
+  void operator()(FilteredIcpState* state) const;
+};
+using FilteredIcpStatePtr = std::unique_ptr<FilteredIcpState, FilteredIcpStateDeleter>;
+
+/// IcpMethod::kFiltered (filtered_icp.cc). `state` is built by the first stage of a
+/// registration (empty pointer) and reused by its later stages. `target` has normals;
+/// `target_oriented`: they came with the view (consistently oriented), not estimated.
 Registration RegisterFilteredIcp(const SurfaceMesh& source_mesh,
                                  const open3d::geometry::PointCloud& source,
                                  const open3d::geometry::PointCloud& target,
                                  bool target_oriented,
                                  const Eigen::Isometry3d& init,
                                  const IcpOptions& options,
-                                 double* median_mm);
+                                 double* median_mm,
+                                 FilteredIcpStatePtr* state);
 
 }  // namespace fringe::register_internal
