@@ -65,6 +65,14 @@ struct Primitive {
   double specular = 0.0;
   double shininess = 50.0;  ///< Blinn–Phong exponent m, > 0.
 
+  /// Sub-surface scattering of the projected light (enamel, skin, wax): a fraction
+  /// `subsurface_fraction` in [0, 1] of the diffusely reflected projector light leaves the
+  /// surface spread by a Gaussian of σ = `subsurface_sigma_mm` (>= 0) over the surface, the
+  /// rest where it entered. A fringe of period p on the surface keeps the modulation
+  /// (1 − f) + f·exp(−2π²σ²/p²). 0 = an opaque surface.
+  double subsurface_fraction = 0.0;
+  double subsurface_sigma_mm = 0.0;
+
   /// Geometry finite and in range (radius > 0, |normal| > 0, size > 0, proper rotation,
   /// half_size >= 0, albedo in [0, 1], a valid mesh, scale > 0, specular >= 0,
   /// shininess > 0, texture CV_32FC1). On failure returns false and says why, naming the
