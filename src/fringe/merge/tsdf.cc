@@ -457,9 +457,9 @@ struct TsdfVolume::Impl {
 
   double BlockLength() const { return options.voxel_mm * resolution; }
 
-  void Integrate(const MergeView& view);
+  void Integrate(const MergeView& view, bool remove);
   std::vector<int> AllocateBlocks(const MergeView& view, const PreparedView& prepared);
-  long IntegrateBlock(const PreparedView& prepared, const Projector& projector, int slot);
+  long IntegrateBlock(const PreparedView& prepared, const Projector& projector, int slot, bool remove);
 };
 
 std::vector<int> TsdfVolume::Impl::AllocateBlocks(const MergeView& view,
@@ -542,7 +542,10 @@ std::vector<int> TsdfVolume::Impl::AllocateBlocks(const MergeView& view,
   return touched;
 }
 
-long TsdfVolume::Impl::IntegrateBlock(const PreparedView& p, const Projector& projector, int slot) {
+long TsdfVolume::Impl::IntegrateBlock(const PreparedView& p,
+                                      const Projector& projector,
+                                      int slot,
+                                      bool remove) {
   const int n = resolution;
   const float voxel = static_cast<float>(options.voxel_mm);
   const float truncation = static_cast<float>(options.truncation_mm);
@@ -617,13 +620,23 @@ long TsdfVolume::Impl::IntegrateBlock(const PreparedView& p, const Projector& pr
         const float value = std::min(sdf * inv_truncation, 1.0f);
         const int i = row + z;
         const float w_old = block_weight[i];
-        const float w_new = w_old + observation_weight;
-        block_tsdf[i] = (block_tsdf[i] * w_old + value * observation_weight) / w_new;
+        // Removal subtracts the same observation from the weighted mean (exact up to rounding);
+        // a voxel left with no weight (to rounding) is unobserved again.
+        const float w_obs = remove ? -observation_weight : observation_weight;
+        const float w_new = w_old + w_obs;
+        if (remove && !(w_new > 1e-4f * observation_weight)) {
+          block_tsdf[i] = 0.0f;
+          block_weight[i] = 0.0f;
+          if (colored) std::fill_n(block_color + 4 * i, 4, 0.0f);
+          ++updated;
+          continue;
+        }
+        block_tsdf[i] = (block_tsdf[i] * w_old + value * w_obs) / w_new;
         block_weight[i] = w_new;
         if (colored) {
           float* voxel_color = block_color + 4 * i;
-          const float cw_new = voxel_color[3] + observation_weight;
-          const float a = voxel_color[3] / cw_new, b = observation_weight / cw_new;
+          const float cw_new = voxel_color[3] + w_obs;
+          const float a = voxel_color[3] / cw_new, b = w_obs / cw_new;
           for (int k = 0; k < 3; ++k) voxel_color[k] = a * voxel_color[k] + b * reading.rgb[k];
           voxel_color[3] = cw_new;
         }
@@ -634,9 +647,12 @@ long TsdfVolume::Impl::IntegrateBlock(const PreparedView& p, const Projector& pr
   return updated;
 }
 
-void TsdfVolume::Impl::Integrate(const MergeView& view) {
+void TsdfVolume::Impl::Integrate(const MergeView& view, bool remove) {
   const auto start = Clock::now();
   CheckMergeView(view, report.views, /*needs_camera=*/true);
+  if (remove && !resolved) {
+    FRINGE_THROW(InvalidArgumentError) << "merge: no view has been integrated, none can be removed";
+  }
   TsdfOptions next = options;
   if (!resolved) {
     const ViewStatistics stats = MeasureViews(std::span<const MergeView>(&view, 1));
@@ -661,7 +677,7 @@ void TsdfVolume::Impl::Integrate(const MergeView& view) {
                       [&](const tbb::blocked_range<std::size_t>& range) {
                         long count = 0;
                         for (std::size_t b = range.begin(); b != range.end(); ++b) {
-                          count += IntegrateBlock(prepared, projector, touched[b]);
+                          count += IntegrateBlock(prepared, projector, touched[b], remove);
                         }
                         updated.local() += count;
                       });
@@ -669,11 +685,17 @@ void TsdfVolume::Impl::Integrate(const MergeView& view) {
     report.voxel_mm = options.voxel_mm;
     report.truncation_mm = options.truncation_mm;
     report.reference_sigma_mm = options.reference_sigma_mm;
-    report.views += 1;
     report.blocks = static_cast<long>(block_of_slot.size());
     report.voxels = report.blocks * block_voxels;
-    report.updated_voxels.push_back(updated.combine(std::plus<long>()));
-    report.integrate_ms.push_back(MillisecondsSince(start));
+    if (remove) {
+      report.views -= 1;
+      if (!report.updated_voxels.empty()) report.updated_voxels.pop_back();
+      if (!report.integrate_ms.empty()) report.integrate_ms.pop_back();
+    } else {
+      report.views += 1;
+      report.updated_voxels.push_back(updated.combine(std::plus<long>()));
+      report.integrate_ms.push_back(MillisecondsSince(start));
+    }
   } catch (...) {
     options = before;  // AllocateBlocks throws before it changes the volume.
     throw;
@@ -688,7 +710,8 @@ TsdfVolume::~TsdfVolume() = default;
 TsdfVolume::TsdfVolume(TsdfVolume&&) noexcept = default;
 TsdfVolume& TsdfVolume::operator=(TsdfVolume&&) noexcept = default;
 
-void TsdfVolume::Integrate(const MergeView& view) { impl_->Integrate(view); }
+void TsdfVolume::Integrate(const MergeView& view) { impl_->Integrate(view, /*remove=*/false); }
+void TsdfVolume::Remove(const MergeView& view) { impl_->Integrate(view, /*remove=*/true); }
 
 const TsdfOptions& TsdfVolume::Options() const { return impl_->options; }
 const TsdfReport& TsdfVolume::Report() const { return impl_->report; }

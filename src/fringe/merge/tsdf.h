@@ -150,6 +150,13 @@ class TsdfVolume {
   /// or raise max_voxels" before allocating anything; on a throw the volume is unchanged.
   void Integrate(const MergeView& view);
 
+  /// Takes back a view integrated before (the same map, sigma, camera and pose): its weighted
+  /// observations are subtracted from every voxel it updated, so the volume is as if it had
+  /// never been integrated (to float rounding; voxels only it observed become unobserved). A
+  /// view that was never integrated corrupts the volume. Throws like Integrate, and
+  /// "merge: no view has been integrated, none can be removed".
+  void Remove(const MergeView& view);
+
   /// The surface: marching cubes over the voxels with weight > 0 and >= min_weight (Open3D
   /// ScalableTSDFVolume::ExtractTriangleMesh: vertices linearly interpolated on the cube edges
   /// where the tsdf changes sign, cubes with an unobserved corner skipped). World frame, mm;
