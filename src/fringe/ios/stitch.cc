@@ -70,8 +70,8 @@ std::vector<Sample> SamplesOf(const cv::Mat& xyz, const cv::Mat& normals, int st
     const cv::Vec3f* n = normals.ptr<cv::Vec3f>(r);
     for (int c = step / 2; c < xyz.cols; c += step) {
       if (!(p[c][2] == p[c][2]) || !(n[c][2] == n[c][2])) continue;
-      samples.push_back({Eigen::Vector3d(p[c][0], p[c][1], p[c][2]),
-                         Eigen::Vector3d(n[c][0], n[c][1], n[c][2])});
+      samples.push_back(
+          {Eigen::Vector3d(p[c][0], p[c][1], p[c][2]), Eigen::Vector3d(n[c][0], n[c][1], n[c][2])});
     }
   }
   return samples;
@@ -141,45 +141,46 @@ Alignment Align(const std::vector<Sample>& samples,
     tbb::combinable<Accumulator> partial;
     const double gate2 = gate * gate;
     const double tukey = 4.685 * sigma;
-    tbb::parallel_for(
-        tbb::blocked_range<size_t>(0, samples.size(), 512), [&](const tbb::blocked_range<size_t>& range) {
-          Accumulator& a = partial.local();
-          for (size_t i = range.begin(); i != range.end(); ++i) {
-            const Eigen::Vector3d x = rotation * samples[i].point + translation;
-            const Eigen::Vector3d nx = rotation * samples[i].normal;
-            for (size_t j = 0; j < targets.size(); ++j) {
-              const Eigen::Vector3d q = target_from_world[j] * x;
-              if (!(q.z() > 0.0)) continue;
-              const Eigen::Vector2d pixel = camera.Project(q);
-              const int u = static_cast<int>(std::lround(pixel.x()));
-              const int v = static_cast<int>(std::lround(pixel.y()));
-              if (u < 0 || v < 0 || u >= w || v >= h) continue;
-              const cv::Vec3f& y = targets[j].xyz->at<cv::Vec3f>(v, u);
-              const cv::Vec3f& n = targets[j].normals->at<cv::Vec3f>(v, u);
-              if (!(y[2] == y[2]) || !(n[2] == n[2])) continue;
-              const Eigen::Matrix3d& rt = targets[j].world_from_target.linear();
-              const Eigen::Vector3d yw = targets[j].world_from_target * Eigen::Vector3d(y[0], y[1], y[2]);
-              const Eigen::Vector3d nw = rt * Eigen::Vector3d(n[0], n[1], n[2]);
-              const Eigen::Vector3d d = x - yw;
-              if (d.squaredNorm() > gate2 || nx.dot(nw) < cos_max) continue;
-              const double r = nw.dot(d);
-              const double u2 = (r / tukey) * (r / tukey);
-              if (u2 >= 1.0) break;
-              const double weight = (1.0 - u2) * (1.0 - u2);
-              Vector6d jac;
-              jac << (x - c_world).cross(nw), nw;
-              a.jtj.noalias() += weight * jac * jac.transpose();
-              a.jtr.noalias() += weight * r * jac;
-              Vector6d info;
-              info << x.cross(nw), nw;
-              a.info.noalias() += info * info.transpose();
-              a.sum_r2 += r * r;
-              a.abs_residuals.push_back(static_cast<float>(std::abs(r)));
-              ++a.count;
-              break;
-            }
-          }
-        });
+    tbb::parallel_for(tbb::blocked_range<size_t>(0, samples.size(), 512),
+                      [&](const tbb::blocked_range<size_t>& range) {
+                        Accumulator& a = partial.local();
+                        for (size_t i = range.begin(); i != range.end(); ++i) {
+                          const Eigen::Vector3d x = rotation * samples[i].point + translation;
+                          const Eigen::Vector3d nx = rotation * samples[i].normal;
+                          for (size_t j = 0; j < targets.size(); ++j) {
+                            const Eigen::Vector3d q = target_from_world[j] * x;
+                            if (!(q.z() > 0.0)) continue;
+                            const Eigen::Vector2d pixel = camera.Project(q);
+                            const int u = static_cast<int>(std::lround(pixel.x()));
+                            const int v = static_cast<int>(std::lround(pixel.y()));
+                            if (u < 0 || v < 0 || u >= w || v >= h) continue;
+                            const cv::Vec3f& y = targets[j].xyz->at<cv::Vec3f>(v, u);
+                            const cv::Vec3f& n = targets[j].normals->at<cv::Vec3f>(v, u);
+                            if (!(y[2] == y[2]) || !(n[2] == n[2])) continue;
+                            const Eigen::Matrix3d& rt = targets[j].world_from_target.linear();
+                            const Eigen::Vector3d yw =
+                                targets[j].world_from_target * Eigen::Vector3d(y[0], y[1], y[2]);
+                            const Eigen::Vector3d nw = rt * Eigen::Vector3d(n[0], n[1], n[2]);
+                            const Eigen::Vector3d d = x - yw;
+                            if (d.squaredNorm() > gate2 || nx.dot(nw) < cos_max) continue;
+                            const double r = nw.dot(d);
+                            const double u2 = (r / tukey) * (r / tukey);
+                            if (u2 >= 1.0) break;
+                            const double weight = (1.0 - u2) * (1.0 - u2);
+                            Vector6d jac;
+                            jac << (x - c_world).cross(nw), nw;
+                            a.jtj.noalias() += weight * jac * jac.transpose();
+                            a.jtr.noalias() += weight * r * jac;
+                            Vector6d info;
+                            info << x.cross(nw), nw;
+                            a.info.noalias() += info * info.transpose();
+                            a.sum_r2 += r * r;
+                            a.abs_residuals.push_back(static_cast<float>(std::abs(r)));
+                            ++a.count;
+                            break;
+                          }
+                        }
+                      });
     Accumulator sum;
     partial.combine_each([&](const Accumulator& a) {
       sum.jtj += a.jtj;
@@ -187,7 +188,8 @@ Alignment Align(const std::vector<Sample>& samples,
       sum.info += a.info;
       sum.sum_r2 += a.sum_r2;
       sum.count += a.count;
-      sum.abs_residuals.insert(sum.abs_residuals.end(), a.abs_residuals.begin(), a.abs_residuals.end());
+      sum.abs_residuals.insert(
+          sum.abs_residuals.end(), a.abs_residuals.begin(), a.abs_residuals.end());
     });
     out.iterations = iteration + 1;
     total = std::move(sum);
@@ -196,7 +198,8 @@ Alignment Align(const std::vector<Sample>& samples,
     if (!step.allFinite()) break;
     const Eigen::Vector3d omega = step.head<3>();
     Eigen::Isometry3d delta = Eigen::Isometry3d::Identity();
-    if (omega.norm() > 0.0) delta.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
+    if (omega.norm() > 0.0)
+      delta.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
     delta.translation() = c_world - delta.linear() * c_world + step.tail<3>();
     out.world_from_source = delta * out.world_from_source;
     // Robust σ from the median absolute residual; the gate follows it down.
@@ -217,7 +220,8 @@ Alignment Align(const std::vector<Sample>& samples,
     scale.topLeftCorner<3, 3>() /= std::max(radius, 1e-6);
     const Matrix6d normalised = scale * total.jtj * scale;
     const Eigen::SelfAdjointEigenSolver<Matrix6d> eigen(normalised);
-    out.constraint = eigen.eigenvalues()(5) > 0.0 ? eigen.eigenvalues()(0) / eigen.eigenvalues()(5) : 0.0;
+    out.constraint =
+        eigen.eigenvalues()(5) > 0.0 ? eigen.eigenvalues()(0) / eigen.eigenvalues()(5) : 0.0;
   }
   return out;
 }
@@ -239,14 +243,16 @@ StitchOptions::StitchOptions() {
 }
 
 bool StitchOptions::IsValid(std::string* why) const {
-  if (sample_step < 1) return Fail(why, "sample_step: must be >= 1 (got " + std::to_string(sample_step) + ")");
-  const std::pair<const char*, double> positive[] = {{"max_correspondence_mm", max_correspondence_mm},
-                                                     {"min_gate_mm", min_gate_mm},
-                                                     {"max_rms_mm", max_rms_mm},
-                                                     {"keyframe_distance_mm", keyframe_distance_mm},
-                                                     {"keyframe_angle_deg", keyframe_angle_deg},
-                                                     {"loop_distance_mm", loop_distance_mm},
-                                                     {"loop_angle_deg", loop_angle_deg}};
+  if (sample_step < 1)
+    return Fail(why, "sample_step: must be >= 1 (got " + std::to_string(sample_step) + ")");
+  const std::pair<const char*, double> positive[] = {
+      {"max_correspondence_mm", max_correspondence_mm},
+      {"min_gate_mm", min_gate_mm},
+      {"max_rms_mm", max_rms_mm},
+      {"keyframe_distance_mm", keyframe_distance_mm},
+      {"keyframe_angle_deg", keyframe_angle_deg},
+      {"loop_distance_mm", loop_distance_mm},
+      {"loop_angle_deg", loop_angle_deg}};
   for (const auto& [key, value] : positive) {
     if (!(std::isfinite(value) && value > 0.0)) {
       return Fail(why, std::string(key) + ": must be finite and > 0 (got " + Num(value) + ")");
@@ -254,7 +260,8 @@ bool StitchOptions::IsValid(std::string* why) const {
   }
   if (max_iterations < 1) return Fail(why, "max_iterations: must be >= 1");
   if (!(max_normal_angle_deg > 0.0 && max_normal_angle_deg <= 90.0)) {
-    return Fail(why, "max_normal_angle_deg: must be in (0, 90] (got " + Num(max_normal_angle_deg) + ")");
+    return Fail(why,
+                "max_normal_angle_deg: must be in (0, 90] (got " + Num(max_normal_angle_deg) + ")");
   }
   if (!(min_overlap > 0.0 && min_overlap <= 1.0)) {
     return Fail(why, "min_overlap: must be in (0, 1] (got " + Num(min_overlap) + ")");
@@ -262,7 +269,8 @@ bool StitchOptions::IsValid(std::string* why) const {
   if (!(min_constraint > 0.0 && min_constraint < 1.0)) {
     return Fail(why, "min_constraint: must be in (0, 1) (got " + Num(min_constraint) + ")");
   }
-  if (min_points < 6) return Fail(why, "min_points: must be >= 6 (got " + std::to_string(min_points) + ")");
+  if (min_points < 6)
+    return Fail(why, "min_points: must be >= 6 (got " + std::to_string(min_points) + ")");
   if (target_keyframes < 1) return Fail(why, "target_keyframes: must be >= 1");
   if (relocalization_attempts < 0) return Fail(why, "relocalization_attempts: must be >= 0");
   std::string tsdf_why;
@@ -298,7 +306,9 @@ struct Stitcher::Impl {
     return view;
   }
 
-  std::vector<Target> TargetsNear(const Eigen::Isometry3d& pose, int count, int exclude = -1) const {
+  std::vector<Target> TargetsNear(const Eigen::Isometry3d& pose,
+                                  int count,
+                                  int exclude = -1) const {
     std::vector<std::pair<double, int>> ranked;
     const Eigen::Vector3d c = pose.translation(), d = ViewDirection(pose);
     for (int k : keyframes) {
@@ -327,8 +337,8 @@ struct Stitcher::Impl {
       why << "does not fit the model: RMS " << 1000.0 * a.rms_mm << " µm (max "
           << 1000.0 * options.max_rms_mm << " µm)";
     } else if (a.constraint < options.min_constraint) {
-      why << "too little shape to register: the pose is constrained " << a.constraint
-          << " (needs " << options.min_constraint << ")";
+      why << "too little shape to register: the pose is constrained " << a.constraint << " (needs "
+          << options.min_constraint << ")";
     } else {
       return true;
     }
@@ -398,7 +408,8 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
   PatchStatus status;
   status.index = static_cast<int>(m.history.size());
   cv::Mat xyz = map.xyz.clone();
-  if (!map.valid.empty()) xyz.setTo(cv::Scalar::all(std::numeric_limits<float>::quiet_NaN()), map.valid == 0);
+  if (!map.valid.empty())
+    xyz.setTo(cv::Scalar::all(std::numeric_limits<float>::quiet_NaN()), map.valid == 0);
   const cv::Mat usable = UsablePixels(map);
   status.points = cv::countNonZero(usable);
   auto reject = [&](const std::string& reason) {
@@ -418,16 +429,21 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   if (!m.accepted.empty()) {
     status.predicted = prior ? *prior : m.Predict();
-    Alignment a = Align(samples, m.TargetsNear(status.predicted, m.options.target_keyframes), m.camera,
-                        status.predicted, m.options);
+    Alignment a = Align(samples,
+                        m.TargetsNear(status.predicted, m.options.target_keyframes),
+                        m.camera,
+                        status.predicted,
+                        m.options);
     std::string reason;
     bool ok = m.Acceptable(a, &reason);
     if (!ok) {
       // Lost: try again from the keyframes' own poses, the most recent first.
-      const int attempts = std::min<int>(m.options.relocalization_attempts, static_cast<int>(m.keyframes.size()));
+      const int attempts =
+          std::min<int>(m.options.relocalization_attempts, static_cast<int>(m.keyframes.size()));
       for (int i = 0; i < attempts && !ok; ++i) {
         const Eigen::Isometry3d from = m.accepted[m.keyframes[m.keyframes.size() - 1 - i]].pose;
-        Alignment b = Align(samples, m.TargetsNear(from, m.options.target_keyframes), m.camera, from, m.options);
+        Alignment b = Align(
+            samples, m.TargetsNear(from, m.options.target_keyframes), m.camera, from, m.options);
         std::string why;
         if (m.Acceptable(b, &why)) {
           a = b;
@@ -523,7 +539,8 @@ LoopClosureReport Stitcher::CloseLoops(const ProgressCallback& progress) {
         }
       }
     }
-    Progress registering(progress, "stitch: register keyframe pairs", static_cast<long>(pairs.size()));
+    Progress registering(
+        progress, "stitch: register keyframe pairs", static_cast<long>(pairs.size()));
     for (const auto& [i, j] : pairs) {
       const Impl::Stored& a = m.accepted[m.keyframes[i]];
       const Impl::Stored& b = m.accepted[m.keyframes[j]];
@@ -553,14 +570,16 @@ LoopClosureReport Stitcher::CloseLoops(const ProgressCallback& progress) {
     reg::PoseGraph graph;
     for (int i = 0; i < n; ++i) graph.nodes_.emplace_back(before[i].matrix());
     for (const Edge& e : edges) {
-      graph.edges_.emplace_back(e.source, e.target, e.target_from_source.matrix(), e.information, e.loop, 1.0);
+      graph.edges_.emplace_back(
+          e.source, e.target, e.target_from_source.matrix(), e.information, e.loop, 1.0);
     }
     const auto verbosity = open3d::utility::GetVerbosityLevel();
     open3d::utility::SetVerbosityLevel(open3d::utility::VerbosityLevel::Error);
-    reg::GlobalOptimization(graph,
-                            reg::GlobalOptimizationLevenbergMarquardt(),
-                            reg::GlobalOptimizationConvergenceCriteria(),
-                            reg::GlobalOptimizationOption(m.options.max_correspondence_mm, 0.25, 1.0, 0));
+    reg::GlobalOptimization(
+        graph,
+        reg::GlobalOptimizationLevenbergMarquardt(),
+        reg::GlobalOptimizationConvergenceCriteria(),
+        reg::GlobalOptimizationOption(m.options.max_correspondence_mm, 0.25, 1.0, 0));
     open3d::utility::SetVerbosityLevel(verbosity);
     out.pruned_edges = out.loop_edges;
     for (const reg::PoseGraphEdge& g : graph.edges_) out.pruned_edges -= g.uncertain_ ? 1 : 0;
@@ -571,7 +590,8 @@ LoopClosureReport Stitcher::CloseLoops(const ProgressCallback& progress) {
   std::vector<int> number_of(m.accepted.size(), -1);
   for (int i = 0; i < n; ++i) number_of[m.keyframes[i]] = i;
   for (Impl::Stored& s : m.accepted) {
-    const int k = s.keyframe ? number_of[&s - m.accepted.data()] : (s.anchor >= 0 ? number_of[s.anchor] : -1);
+    const int k =
+        s.keyframe ? number_of[&s - m.accepted.data()] : (s.anchor >= 0 ? number_of[s.anchor] : -1);
     if (k < 0) continue;
     const Eigen::Isometry3d correction = after[k] * before[k].inverse();
     out.max_correction_mm =
@@ -581,7 +601,8 @@ LoopClosureReport Stitcher::CloseLoops(const ProgressCallback& progress) {
   }
   t0 = std::chrono::steady_clock::now();
   {
-    Progress fusing(progress, "stitch: fuse with the closed poses", static_cast<long>(m.accepted.size()));
+    Progress fusing(
+        progress, "stitch: fuse with the closed poses", static_cast<long>(m.accepted.size()));
     m.tsdf.Reset();
     for (Impl::Stored& s : m.accepted) {
       m.tsdf.Integrate(m.ViewOf(s));

@@ -45,8 +45,8 @@ struct StitchOptions {
   /// rotation at the patch radius, unit translation) is at least this fraction of the largest,
   /// (0, 1). A flat or cylindrical patch fails it ("too little shape").
   double min_constraint = 2e-3;
-  int min_points = 500;                ///< valid pixels a patch needs, >= 6.
-  int target_keyframes = 3;            ///< keyframes nearest the prediction used as target, >= 1.
+  int min_points = 500;      ///< valid pixels a patch needs, >= 6.
+  int target_keyframes = 3;  ///< keyframes nearest the prediction used as target, >= 1.
   /// A patch becomes a keyframe when its camera centre is this far from every keyframe's, or
   /// its view direction this many degrees (> 0).
   double keyframe_distance_mm = 1.2;
@@ -70,7 +70,7 @@ struct PatchStatus {
   bool accepted = false;
   std::string reason;  ///< why it was rejected; empty when accepted.
   Eigen::Isometry3d world_from_patch = Eigen::Isometry3d::Identity();  ///< accepted: the pose.
-  Eigen::Isometry3d predicted = Eigen::Isometry3d::Identity();  ///< the ICP's start.
+  Eigen::Isometry3d predicted = Eigen::Isometry3d::Identity();         ///< the ICP's start.
   bool relocalized = false;  ///< tracking was lost and found again from a keyframe's pose.
   bool keyframe = false;
   int iterations = 0;
@@ -87,8 +87,8 @@ struct PatchStatus {
 struct LoopClosureReport {
   int keyframes = 0;
   int odometry_edges = 0;
-  int loop_edges = 0;     ///< reliable keyframe pairs that are not consecutive.
-  int pruned_edges = 0;   ///< loop closures the pose graph's line process rejected.
+  int loop_edges = 0;              ///< reliable keyframe pairs that are not consecutive.
+  int pruned_edges = 0;            ///< loop closures the pose graph's line process rejected.
   double max_correction_mm = 0.0;  ///< largest move of a keyframe's centre by the optimisation.
   double register_ms = 0.0;
   double optimize_ms = 0.0;

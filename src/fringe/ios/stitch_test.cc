@@ -34,8 +34,9 @@ PinholeModel TestCamera() {
 // The probe 20 mm above the surface looking down (−z), centred over (x, y), tilted a little.
 Eigen::Isometry3d ProbePose(double x, double y, double tilt_deg = 0.0) {
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
-  pose.linear() = Eigen::AngleAxisd(tilt_deg * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix() *
-                  Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
+  pose.linear() =
+      Eigen::AngleAxisd(tilt_deg * M_PI / 180.0, Eigen::Vector3d::UnitY()).toRotationMatrix() *
+      Eigen::Vector3d(1.0, -1.0, -1.0).asDiagonal();
   pose.translation() = Eigen::Vector3d(x, y, 20.0);
   return pose;
 }
@@ -149,7 +150,9 @@ TEST(StitchTest, LostTrackingIsFoundAgainFromTheKeyframes) {
   const Eigen::Isometry3d actual = ProbePose(4.4, 0.3);
   Eigen::Isometry3d wrong = truth[0].inverse() * actual;
   wrong.translation() += Eigen::Vector3d(3.0, -1.0, 0.5);
-  wrong.linear() = wrong.linear() * Eigen::AngleAxisd(8.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
+  wrong.linear() =
+      wrong.linear() *
+      Eigen::AngleAxisd(8.0 * M_PI / 180.0, Eigen::Vector3d::UnitX()).toRotationMatrix();
   const PatchStatus s = stitcher.AddPatch(Render(camera, actual, 0.003, 7), {}, wrong);
   ASSERT_TRUE(s.accepted) << s.reason;
   EXPECT_TRUE(s.relocalized);
@@ -190,7 +193,8 @@ TEST(StitchTest, RemoveLastPatchRestoresTheModel) {
   EXPECT_EQ(stitcher.History().back().reason, "removed");
   // Weighted means subtracted again: the same surface to float rounding (vertex counts may
   // differ by a few where a voxel's weight returned to ≈ 0).
-  ASSERT_NEAR(static_cast<double>(after.vertices.size()), static_cast<double>(before.vertices.size()),
+  ASSERT_NEAR(static_cast<double>(after.vertices.size()),
+              static_cast<double>(before.vertices.size()),
               0.001 * before.vertices.size());
   double sum = 0.0;
   const size_t n = std::min(before.vertices.size(), after.vertices.size());

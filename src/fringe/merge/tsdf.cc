@@ -459,7 +459,10 @@ struct TsdfVolume::Impl {
 
   void Integrate(const MergeView& view, bool remove);
   std::vector<int> AllocateBlocks(const MergeView& view, const PreparedView& prepared);
-  long IntegrateBlock(const PreparedView& prepared, const Projector& projector, int slot, bool remove);
+  long IntegrateBlock(const PreparedView& prepared,
+                      const Projector& projector,
+                      int slot,
+                      bool remove);
 };
 
 std::vector<int> TsdfVolume::Impl::AllocateBlocks(const MergeView& view,

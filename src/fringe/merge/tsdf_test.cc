@@ -356,6 +356,37 @@ TEST(TsdfVolume, ViewsOneAtATimeGiveTheBatchResult) {
   EXPECT_EQ(streamed.triangles, batch.triangles);
 }
 
+TEST(TsdfVolume, RemovingAViewGivesTheVolumeWithoutIt) {
+  const std::vector<MergeView> views = Views();
+  const TsdfOptions resolved = ResolveTsdfOptions(views, {});
+  TsdfVolume without(resolved), removed(resolved);
+  for (int k = 0; k < 7; ++k) without.Integrate(views[k]);
+  for (const MergeView& view : views) removed.Integrate(view);
+  removed.Remove(views[7]);
+  EXPECT_EQ(removed.ViewCount(), 7);
+  // The weighted means are subtracted again: every voxel as without the view to float
+  // rounding (|Δtsdf| of a few 1e-7 relative; far below a voxel in position).
+  const double h = resolved.voxel_mm;
+  long compared = 0;
+  for (double x = -kScene.radius_mm - 1.0; x <= kScene.radius_mm + 1.0; x += h) {
+    const Eigen::Vector3d p(x, 0.3 * h, 0.7 * h);
+    double a = 0.0, wa = 0.0, b = 0.0, wb = 0.0;
+    const bool seen_a = without.Sample(p, &a, &wa);
+    const bool seen_b = removed.Sample(p, &b, &wb);
+    ASSERT_EQ(seen_a, seen_b) << p.transpose();
+    if (!seen_a) continue;
+    EXPECT_NEAR(a, b, 1e-5) << p.transpose();
+    EXPECT_NEAR(wa, wb, 1e-4 * wa) << p.transpose();
+    ++compared;
+  }
+  EXPECT_GT(compared, 10);
+  const SurfaceMesh a = without.ExtractMesh(), b = removed.ExtractMesh();
+  EXPECT_EQ(a.VertexCount(), b.VertexCount());
+  TsdfVolume empty(resolved);
+  EXPECT_EQ(testing::ErrorMessage([&] { empty.Remove(views[0]); }),
+            "merge: no view has been integrated, none can be removed");
+}
+
 TEST(TsdfVolume, AutomaticOptionsComeFromTheFirstView) {
   const std::vector<MergeView> views = Views();
   TsdfVolume volume;

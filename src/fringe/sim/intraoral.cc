@@ -128,7 +128,8 @@ ScanPass ParseScanPass(std::string_view name) {
 
 bool IntraoralProbeOptions::IsValid(std::string* why) const {
   if (camera_width < 64) {
-    return Fail(why, "probe.camera_width: must be >= 64 (got " + std::to_string(camera_width) + ")");
+    return Fail(why,
+                "probe.camera_width: must be >= 64 (got " + std::to_string(camera_width) + ")");
   }
   const std::pair<const char*, double> positive[] = {{"field_width_mm", field_width_mm},
                                                      {"depth_of_field_mm", depth_of_field_mm},
@@ -138,22 +139,26 @@ bool IntraoralProbeOptions::IsValid(std::string* why) const {
                                                      {"camera_fps", camera_fps}};
   for (const auto& [key, value] : positive) {
     if (!Positive(value)) {
-      return Fail(why, std::string("probe.") + key + ": must be finite and > 0 (got " + Num(value) + ")");
+      return Fail(
+          why, std::string("probe.") + key + ": must be finite and > 0 (got " + Num(value) + ")");
     }
   }
   const std::pair<const char*, double> non_negative[] = {{"standoff_mm", standoff_mm},
                                                          {"piezo_jitter_rad", piezo_jitter_rad}};
   for (const auto& [key, value] : non_negative) {
     if (!NonNegative(value)) {
-      return Fail(why, std::string("probe.") + key + ": must be finite and >= 0 (got " + Num(value) + ")");
+      return Fail(
+          why, std::string("probe.") + key + ": must be finite and >= 0 (got " + Num(value) + ")");
     }
   }
   if (!(std::isfinite(piezo_gain_error) && std::abs(piezo_gain_error) < 0.5)) {
-    return Fail(why, "probe.piezo_gain_error: must be in (-0.5, 0.5) (got " + Num(piezo_gain_error) + ")");
+    return Fail(
+        why, "probe.piezo_gain_error: must be in (-0.5, 0.5) (got " + Num(piezo_gain_error) + ")");
   }
   if (!(std::isfinite(piezo_nonlinearity) && std::abs(piezo_nonlinearity) < 0.5)) {
-    return Fail(why,
-                "probe.piezo_nonlinearity: must be in (-0.5, 0.5) (got " + Num(piezo_nonlinearity) + ")");
+    return Fail(
+        why,
+        "probe.piezo_nonlinearity: must be in (-0.5, 0.5) (got " + Num(piezo_nonlinearity) + ")");
   }
   return true;
 }
@@ -244,7 +249,8 @@ bool ScanPathOptions::IsValid(std::string* why) const {
       {"turn_s", turn_s}, {"tremor_mm", tremor_mm}, {"tremor_deg", tremor_deg}};
   for (const auto& [key, value] : non_negative) {
     if (!NonNegative(value)) {
-      return Fail(why, std::string("path.") + key + ": must be finite and >= 0 (got " + Num(value) + ")");
+      return Fail(
+          why, std::string("path.") + key + ": must be finite and >= 0 (got " + Num(value) + ")");
     }
   }
   if (!std::isfinite(focus_offset_mm)) return Fail(why, "path.focus_offset_mm: must be finite");
@@ -263,11 +269,14 @@ std::vector<PatchCapture> MakeScanPath(const std::vector<Eigen::Vector3d>& arch_
   std::string why;
   if (!probe.IsValid(&why)) FRINGE_THROW(InvalidArgumentError) << why;
   if (!path.IsValid(&why)) FRINGE_THROW(InvalidArgumentError) << why;
-  if (images_per_patch < 1) FRINGE_THROW(InvalidArgumentError) << "scan path: images per patch must be >= 1";
-  if (arch_curve.size() < 2) FRINGE_THROW(InvalidArgumentError) << "scan path: the arch curve needs at least 2 points";
+  if (images_per_patch < 1)
+    FRINGE_THROW(InvalidArgumentError) << "scan path: images per patch must be >= 1";
+  if (arch_curve.size() < 2)
+    FRINGE_THROW(InvalidArgumentError) << "scan path: the arch curve needs at least 2 points";
   const Polyline curve(arch_curve);
-  if (!(curve.Length() > 1.0)) FRINGE_THROW(InvalidArgumentError)
-      << "scan path: the arch curve is " << curve.Length() << " mm long (needs > 1 mm)";
+  if (!(curve.Length() > 1.0))
+    FRINGE_THROW(InvalidArgumentError)
+        << "scan path: the arch curve is " << curve.Length() << " mm long (needs > 1 mm)";
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const Eigen::Vector3d& p : arch_curve) centroid += p;
   centroid /= static_cast<double>(arch_curve.size());
@@ -335,7 +344,8 @@ std::vector<PatchCapture> MakeScanPath(const std::vector<Eigen::Vector3d>& arch_
         const Segment& prev = segments[i - 1];
         const Eigen::Isometry3d from = nominal(prev.pass, prev.forward ? s1 : s0);
         const Eigen::Isometry3d to = nominal(g.pass, g.forward ? s0 : s1);
-        const double a = std::clamp((time - prev.t_end) / std::max(g.t_begin - prev.t_end, 1e-9), 0.0, 1.0);
+        const double a =
+            std::clamp((time - prev.t_end) / std::max(g.t_begin - prev.t_end, 1e-9), 0.0, 1.0);
         const double smooth = a * a * (3.0 - 2.0 * a);
         Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
         pose.linear() = Eigen::Quaterniond(from.linear())
@@ -372,10 +382,11 @@ std::vector<PatchCapture> MakeScanPath(const std::vector<Eigen::Vector3d>& arch_
   const double frame_s = 1.0 / probe.camera_fps;
   const double patch_s = images_per_patch * frame_s;
   const double period_s = 1.0 / path.patches_per_s;
-  if (!(patch_s <= period_s * (1.0 + 1e-9))) FRINGE_THROW(InvalidArgumentError)
-      << "scan path: a patch of " << images_per_patch << " images takes " << patch_s * 1e3
-      << " ms at " << probe.camera_fps << " fps, longer than the " << period_s * 1e3
-      << " ms between patches (" << path.patches_per_s << " patches/s)";
+  if (!(patch_s <= period_s * (1.0 + 1e-9)))
+    FRINGE_THROW(InvalidArgumentError)
+        << "scan path: a patch of " << images_per_patch << " images takes " << patch_s * 1e3
+        << " ms at " << probe.camera_fps << " fps, longer than the " << period_s * 1e3
+        << " ms between patches (" << path.patches_per_s << " patches/s)";
   for (int k = 0;; ++k) {
     const double start = k * period_s;
     if (start + patch_s > total_s + 1e-9) break;
@@ -389,7 +400,8 @@ std::vector<PatchCapture> MakeScanPath(const std::vector<Eigen::Vector3d>& arch_
     patch.middle_cam_from_jaw = actual(start + 0.5 * (images_per_patch - 1) * frame_s).inverse();
     patches.push_back(std::move(patch));
   }
-  if (patches.empty()) FRINGE_THROW(InvalidArgumentError) << "scan path: the sweep is shorter than one patch";
+  if (patches.empty())
+    FRINGE_THROW(InvalidArgumentError) << "scan path: the sweep is shorter than one patch";
   return patches;
 }
 

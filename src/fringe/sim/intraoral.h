@@ -89,10 +89,10 @@ struct ScanPathOptions {
   /// The passes in order; the probe turns from one to the next over `turn_s` while it keeps
   /// capturing. Default: the manufacturers' occlusal → buccal → lingual.
   std::vector<ScanPass> passes = {ScanPass::kOcclusal, ScanPass::kBuccal, ScanPass::kLingual};
-  double speed_mm_s = 15.0;       ///< sweep speed along the arch, > 0.
-  double patches_per_s = 10.0;    ///< patches captured (and stitched) per second, > 0.
-  double tilt_deg = 50.0;         ///< buccal / lingual / bite view angle from occlusal, [0, 85].
-  double turn_s = 1.0;            ///< time to turn between passes, >= 0.
+  double speed_mm_s = 15.0;     ///< sweep speed along the arch, > 0.
+  double patches_per_s = 10.0;  ///< patches captured (and stitched) per second, > 0.
+  double tilt_deg = 50.0;       ///< buccal / lingual / bite view angle from occlusal, [0, 85].
+  double turn_s = 1.0;          ///< time to turn between passes, >= 0.
   /// Hand tremor: σ of the smooth random wobble of the probe (about its focus point), mm and
   /// degrees (>= 0), with energy at 1–10 Hz (physiological tremor and slow drift).
   double tremor_mm = 0.05;
@@ -111,7 +111,7 @@ struct ScanPathOptions {
 struct PatchCapture {
   int index = 0;
   ScanPass pass = ScanPass::kOcclusal;
-  double time_s = 0.0;  ///< start of the patch's first image.
+  double time_s = 0.0;                          ///< start of the patch's first image.
   std::vector<Eigen::Isometry3d> cam_from_jaw;  ///< per image, true.
   /// The pose at the middle of the patch's capture (what a patch's reconstruction shows).
   Eigen::Isometry3d middle_cam_from_jaw = Eigen::Isometry3d::Identity();

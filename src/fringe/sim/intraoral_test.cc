@@ -36,10 +36,12 @@ TEST(IntraoralTest, ProbeHasTheFieldAndDepthOfFieldOfAnIntraoralScanner) {
   // it at the near end, the worse one).
   const double near = probe.standoff_mm, far = probe.standoff_mm + probe.depth_of_field_mm;
   EXPECT_NEAR(std::max(scene.camera.BlurDiameterPx(f, near), scene.camera.BlurDiameterPx(f, far)),
-              probe.max_defocus_px, 1e-9);
+              probe.max_defocus_px,
+              1e-9);
   EXPECT_LT(scene.camera.BlurDiameterPx(f, focus), 1e-9);
   // The projector's axis passes through the focus point on the camera axis.
-  const Eigen::Vector3d p = scene.calibration.R * Eigen::Vector3d(0.0, 0.0, focus) + scene.calibration.T;
+  const Eigen::Vector3d p =
+      scene.calibration.R * Eigen::Vector3d(0.0, 0.0, focus) + scene.calibration.T;
   EXPECT_NEAR(p.x(), 0.0, 1e-9);
   EXPECT_NEAR(p.y(), 0.0, 1e-9);
   IntraoralProbeOptions grating;
