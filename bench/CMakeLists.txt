@@ -16,3 +16,8 @@ if(TARGET fringe::mesh)
   add_executable(mesh_tool mesh_tool.cc)
   target_link_libraries(mesh_tool PRIVATE fringe::mesh fringe::io nlohmann_json::nlohmann_json)
 endif()
+# The intraoral probe's per-patch budget: reconstruct, register, fuse (ios/stitch.h).
+if(TARGET fringe::ios)
+  fringe_add_benchmark(ios_benchmark ios_benchmark.cc fringe::ios fringe::pipeline fringe::sim
+                       fringe::pattern)
+endif()

@@ -58,6 +58,61 @@ cv::Mat MapNormals(const cv::Mat& xyz) {
   return normals;
 }
 
+// The map averaged over bin × bin pixels (a bin with an invalid pixel, or whose depths spread
+// more than 0.1 mm, is invalid) and the camera of that coarser grid: the same field with
+// fx, fy / bin and c = (c + 0.5) / bin − 0.5, the same (normalised) distortion. The average of
+// a bin's points lies on the coarse pixel's ray to within the surface's curvature over a bin.
+cv::Mat BinMap(const cv::Mat& xyz, const cv::Mat& sigma, int bin, cv::Mat* binned_sigma) {
+  const int rows = xyz.rows / bin, cols = xyz.cols / bin;
+  cv::Mat out(rows, cols, CV_32FC3, cv::Scalar::all(std::numeric_limits<float>::quiet_NaN()));
+  if (binned_sigma)
+    *binned_sigma = sigma.empty() ? cv::Mat() : cv::Mat(rows, cols, CV_32FC1, cv::Scalar(NAN));
+  ParallelForRows(rows, [&](int begin, int end) {
+    for (int r = begin; r < end; ++r) {
+      for (int c = 0; c < cols; ++c) {
+        cv::Vec3f sum(0, 0, 0);
+        float zmin = std::numeric_limits<float>::infinity(), zmax = -zmin, s2 = 0.0f;
+        bool ok = true;
+        for (int i = 0; i < bin && ok; ++i) {
+          const cv::Vec3f* row = xyz.ptr<cv::Vec3f>(r * bin + i);
+          for (int j = 0; j < bin; ++j) {
+            const cv::Vec3f& p = row[c * bin + j];
+            if (!(p[2] == p[2])) {
+              ok = false;
+              break;
+            }
+            sum += p;
+            zmin = std::min(zmin, p[2]);
+            zmax = std::max(zmax, p[2]);
+            if (!sigma.empty()) {
+              const float sg = sigma.at<float>(r * bin + i, c * bin + j);
+              s2 += sg * sg;
+            }
+          }
+        }
+        if (!ok || zmax - zmin > 0.1f) continue;
+        const float n = static_cast<float>(bin * bin);
+        out.at<cv::Vec3f>(r, c) = sum * (1.0f / n);
+        // The mean of n independent samples: σ / √n.
+        if (binned_sigma && !sigma.empty()) binned_sigma->at<float>(r, c) = std::sqrt(s2) / n;
+      }
+    }
+  });
+  return out;
+}
+
+PinholeModel BinCamera(const PinholeModel& camera, int bin) {
+  PinholeModel c = camera;
+  c.width = camera.width / bin;
+  c.height = camera.height / bin;
+  c.K(0, 0) /= bin;
+  c.K(0, 1) /= bin;
+  c.K(1, 1) /= bin;
+  c.K(0, 2) = (camera.K(0, 2) + 0.5) / bin - 0.5;
+  c.K(1, 2) = (camera.K(1, 2) + 0.5) / bin - 0.5;
+  return c;
+}
+
 struct Sample {
   Eigen::Vector3d point;   // patch frame
   Eigen::Vector3d normal;  // patch frame
@@ -208,7 +263,9 @@ Alignment Align(const std::vector<Sample>& samples,
     sigma = std::max(1.4826 * static_cast<double>(*middle), 0.25 * o.min_gate_mm);
     gate = std::min(gate, std::max(3.0 * sigma, o.min_gate_mm) + 3.0 * sigma);
     const double moved = omega.norm() * radius + step.tail<3>().norm();
-    if (moved < 1e-5 && iteration > 1) break;
+    // Converged when the last step moved the patch by less than 0.1 µm anywhere (a fiftieth
+    // of the range noise of one pixel).
+    if (moved < 1e-4 && iteration > 1) break;
   }
   out.correspondences = total.count;
   out.overlap = static_cast<double>(total.count) / static_cast<double>(samples.size());
@@ -237,8 +294,9 @@ double AngleDeg(const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
 }  // namespace
 
 StitchOptions::StitchOptions() {
-  tsdf.voxel_mm = 0.05;
-  tsdf.truncation_mm = 0.2;
+  tsdf.voxel_mm = 0.06;
+  tsdf.truncation_mm = 0.18;
+  tsdf.block_resolution = 8;
   tsdf.colors = false;
 }
 
@@ -272,6 +330,9 @@ bool StitchOptions::IsValid(std::string* why) const {
   if (min_points < 6)
     return Fail(why, "min_points: must be >= 6 (got " + std::to_string(min_points) + ")");
   if (target_keyframes < 1) return Fail(why, "target_keyframes: must be >= 1");
+  if (fuse_binning < 1 || fuse_binning > 8) {
+    return Fail(why, "fuse_binning: must be in [1, 8] (got " + std::to_string(fuse_binning) + ")");
+  }
   if (relocalization_attempts < 0) return Fail(why, "relocalization_attempts: must be >= 0");
   std::string tsdf_why;
   if (!tsdf.IsValid(&tsdf_why)) return Fail(why, "tsdf: " + tsdf_why);
@@ -297,12 +358,19 @@ struct Stitcher::Impl {
 
   Impl(const PinholeModel& c, const StitchOptions& o) : camera(c), options(o), tsdf(o.tsdf) {}
 
+  // The view the TSDF fuses: the patch binned to fuse_binning (the same every time, so that
+  // Remove takes back exactly what Integrate added).
   MergeView ViewOf(const Stored& s) const {
     MergeView view;
-    view.map.xyz = s.xyz;
-    view.sigma = s.sigma;
+    if (options.fuse_binning > 1) {
+      view.map.xyz = BinMap(s.xyz, s.sigma, options.fuse_binning, &view.sigma);
+      view.camera = BinCamera(camera, options.fuse_binning);
+    } else {
+      view.map.xyz = s.xyz;
+      view.sigma = s.sigma;
+      view.camera = camera;
+    }
     view.world_from_view = s.pose;
-    view.camera = camera;
     return view;
   }
 

@@ -32,10 +32,10 @@
 namespace fringe {
 
 struct StitchOptions {
-  int sample_step = 4;                 ///< every k-th pixel (both axes) is an ICP sample, >= 1.
+  int sample_step = 5;                 ///< every k-th pixel (both axes) is an ICP sample, >= 1.
   double max_correspondence_mm = 0.5;  ///< the first iteration's gate, > 0.
   double min_gate_mm = 0.04;           ///< the gate shrinks to max(3 robust σ, this), > 0.
-  int max_iterations = 20;             ///< >= 1.
+  int max_iterations = 15;             ///< >= 1.
   double max_normal_angle_deg = 35.0;  ///< pairs whose normals differ more are refused, (0, 90].
   /// A patch is accepted when at least this fraction of its samples found a partner, (0, 1].
   double min_overlap = 0.3;
@@ -59,7 +59,11 @@ struct StitchOptions {
   double loop_distance_mm = 9.0;
   double loop_angle_deg = 60.0;
   bool fuse = true;  ///< fuse patches into the TSDF as they come (false: only at the end).
-  TsdfOptions tsdf;  ///< default: voxel 0.05 mm, truncation 0.2 mm, colours off.
+  /// The TSDF fuses each patch averaged over fuse_binning² pixels (on the matching coarser
+  /// camera), [1, 8]: with the probe's ≈ 30 µm pixels and a 60 µm voxel, 2 loses no detail,
+  /// halves the noise and quarters the per-pixel work.
+  int fuse_binning = 2;
+  TsdfOptions tsdf;  ///< default: voxel 0.06 mm, truncation 0.18 mm, 8³ blocks, no colours.
   StitchOptions();
   bool IsValid(std::string* why) const;
 };
