@@ -56,6 +56,15 @@ Eigen::Vector3d ClosestOnTriangle(const Eigen::Vector3d& p,
 
 std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points,
                                          const SurfaceMesh& reference) {
+  std::vector<float> out;
+  SignedDistancesToMesh(points, reference, &out, nullptr);
+  return out;
+}
+
+void SignedDistancesToMesh(std::span<const Eigen::Vector3f> points,
+                           const SurfaceMesh& reference,
+                           std::vector<float>* distances_mm,
+                           std::vector<int>* closest_triangles) {
   CheckMesh(reference, "distances: reference");
   if (reference.triangles.empty()) {
     FRINGE_THROW(InvalidArgumentError) << "distances: the reference has no triangles";
@@ -65,8 +74,11 @@ std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points
       FRINGE_THROW(InvalidArgumentError) << "distances: point " << i << " is not finite";
     }
   }
-  std::vector<float> out(points.size(), 0.0f);
-  if (points.empty()) return out;
+  std::vector<float> local;
+  std::vector<float>& out = distances_mm != nullptr ? *distances_mm : local;
+  out.assign(points.size(), 0.0f);
+  if (closest_triangles != nullptr) closest_triangles->assign(points.size(), -1);
+  if (points.empty()) return;
   // The k nearest reference vertices of each point, then the exact closest point over the
   // triangles around them.
   const open3d::geometry::PointCloud cloud = mesh_internal::ToOpen3DCloud(reference);
@@ -103,6 +115,7 @@ std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points
             out[i] = static_cast<float>(std::sqrt(distance2[0]));
             continue;
           }
+          if (closest_triangles != nullptr) (*closest_triangles)[i] = best_triangle;
           const Eigen::Vector3i& tri = reference.triangles[best_triangle];
           Eigen::Vector3d n = face_normals[best_triangle].cast<double>();
           if (smooth) {
@@ -116,7 +129,6 @@ std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points
           out[i] = static_cast<float>((p - best_point).dot(n) < 0.0 ? -distance : distance);
         }
       });
-  return out;
 }
 
 DistanceSummary SummarizeDistances(std::span<const float> d) {

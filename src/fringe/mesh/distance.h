@@ -27,6 +27,18 @@ namespace fringe {
 std::vector<float> SignedDistancesToMesh(std::span<const Eigen::Vector3f> points,
                                          const SurfaceMesh& reference);
 
+/// The same distances into `distances_mm` (#P, resized) and, per point, the index of the
+/// reference triangle its closest point lies on into `closest_triangles` (#P, resized; −1 for
+/// a point whose nearest reference vertices belong to no triangle, whose distance is then that
+/// to the nearest vertex). Either output may be null. Where two triangles are equally close
+/// (a point over a shared edge or vertex) the one found first is kept, as for the distance.
+/// What labelled references need: the label of the surface part each point is compared with.
+/// Throws like the function above.
+void SignedDistancesToMesh(std::span<const Eigen::Vector3f> points,
+                           const SurfaceMesh& reference,
+                           std::vector<float>* distances_mm,
+                           std::vector<int>* closest_triangles);
+
 /// Summary of signed distances (mm).
 struct DistanceSummary {
   long count = 0;
