@@ -1,5 +1,5 @@
 fringe_add_module(NAME sim
-  SOURCES mesh.cc multiview.cc intraoral.cc
+  SOURCES dental_arch.cc intraoral.cc mesh.cc multiview.cc
           scene.cc scene_catalogue.cc scene_json.cc scene_raycast.cc
           tracer.cc
           simulator.cc simulator_shade.cc simulator_trace.cc
@@ -11,3 +11,4 @@ fringe_add_test(sim mesh_test)
 fringe_add_test(sim physics_test)
 fringe_add_test(sim multiview_test)
 fringe_add_test(sim intraoral_test)
+fringe_add_test(sim dental_arch_test)
