@@ -69,8 +69,8 @@ struct Setting {
   double tip_deg;
   double height_mm;
 };
-constexpr Setting kUpperSettings[7] = {{17.0, 3.0, 0.0},
-                                       {13.0, 5.0, -0.6},
+constexpr Setting kUpperSettings[7] = {{15.0, 3.0, 0.0},
+                                       {11.0, 5.0, -0.6},
                                        {3.0, 6.0, 0.0},
                                        {-2.0, 2.0, -0.6},
                                        {-2.0, 2.0, -0.8},
@@ -92,6 +92,10 @@ struct ArchForm {
 };
 constexpr ArchForm kUpperArch = {69.0, 58.5};
 constexpr ArchForm kLowerArch = {76.0, 73.5};
+
+// The upper incisal edges' lead over the lower ones (y, edge to edge) in Class I occlusion of
+// the nominal arches, mm: a clinical overjet of ≈ 2.5 mm to the lower labial faces.
+constexpr double kIncisalOverjetMm = 3.3;
 
 bool IsGeneratedTooth(int fdi) {
   const int quadrant = fdi / 10, position = fdi % 10;
@@ -690,6 +694,8 @@ struct Slot {
   Kind kind = Kind::kCentral;
   int side = 1;  ///< sign of s on this side of the arch.
   bool present = true;
+  bool prepared = false;
+  double margin_mm = 0.0;  ///< prepared: the margin's height above the cervical line.
   CrownSize size;
   CrownShape shape;  ///< the natural crown (placement, landmarks).
   // Draws.
@@ -830,7 +836,8 @@ void PrepareSlot(Slot* slot) {
 
 constexpr double kGingivaThicknessMm = 1.0;  // beyond the crown's cervical contour
 constexpr double kMarginAboveCervicalMm = 0.8;
-constexpr double kVestibuleDepthMm = 9.0;  // base of the ridge below the cervical line
+constexpr double kPreparationClearanceMm = 0.5;  // gingiva below a preparation's margin
+constexpr double kVestibuleDepthMm = 9.0;        // base of the ridge below the cervical line
 constexpr double kRidgeExponent = 4.0;
 constexpr double kRidgeEndMm = 3.5;        // ridge beyond the last tooth slot
 constexpr double kPalateJunction = -0.62;  // ψ/(π/2) where the upper ridge meets the palate
@@ -856,7 +863,7 @@ class Ridge {
     for (size_t i = 0; i + 1 < slots.size(); ++i) {
       const Slot& a = slots[i];
       const Slot& b = slots[i + 1];
-      if (!a.present || !b.present) continue;
+      if (!a.present || !b.present || a.prepared || b.prepared) continue;
       const double end_a = a.s + (a.s < b.s ? 1.0 : -1.0) * 0.5 * a.size.mesio_distal_mm;
       const double end_b = b.s + (b.s < a.s ? 1.0 : -1.0) * 0.5 * b.size.mesio_distal_mm;
       const bool anterior = IsAnterior(a.kind) && IsAnterior(b.kind);
@@ -867,8 +874,7 @@ class Ridge {
   double SMax() const { return s_max_ + kRidgeEndMm; }
 
   RidgeSection Section(double s) const {
-    double weight = 0.0, cervical = 0.0, buccal = 0.0, lingual = 0.0, present = 0.0;
-    double tooth_buccal = 0.0;
+    double weight = 0.0, cervical = 0.0, buccal = 0.0, lingual = 0.0, crest = 0.0;
     for (const Slot& slot : slots_) {
       const double w = std::exp(-Square((s - slot.s) / (0.45 * slot.size.mesio_distal_mm)));
       if (w < 1e-12) continue;
@@ -878,12 +884,26 @@ class Ridge {
           slot.present ? c.buccal.Eval(level, c.wall_top) : c.buccal.Eval(0.0, c.wall_top) - 0.5;
       const double bl =
           slot.present ? c.lingual.Eval(level, c.wall_top) : c.lingual.Eval(0.0, c.wall_top) - 0.5;
+      const double cej = slot.position.z();
+      const double extent = slot.buccal_offset_mm + bb + kGingivaThicknessMm;
+      double top;
+      if (!slot.present) {
+        top = cej - 0.5;  // the edentulous ridge
+      } else if (slot.prepared) {
+        top = cej + slot.margin_mm - kPreparationClearanceMm;  // the margin stays free
+      } else {
+        // The crest such that the ridge meets the crown's buccal contour at the margin
+        // height: z(o) = base + (crest − base)·(1 − (o/E)^n)^(1/n).
+        const double ratio = std::clamp((slot.buccal_offset_mm + bb) / extent, 0.0, 0.99);
+        const double frac = std::pow(1.0 - std::pow(ratio, kRidgeExponent), 1.0 / kRidgeExponent);
+        const double base = cej - kVestibuleDepthMm;
+        top = base + (cej + kMarginAboveCervicalMm - base) / frac;
+      }
       weight += w;
-      cervical += w * slot.position.z();
-      buccal += w * (slot.buccal_offset_mm + bb + kGingivaThicknessMm);
+      cervical += w * cej;
+      buccal += w * extent;
       lingual += w * (-slot.buccal_offset_mm + bl + kGingivaThicknessMm);
-      tooth_buccal += w * (slot.buccal_offset_mm + bb);
-      present += w * (slot.present ? 1.0 : 0.0);
+      crest += w * top;
     }
     if (weight <= 0.0) {  // far beyond the ends: the nearest slot
       const Slot& slot = std::abs(s - slots_.front().s) < std::abs(s - slots_.back().s)
@@ -894,21 +914,12 @@ class Ridge {
     cervical /= weight;
     buccal /= weight;
     lingual /= weight;
-    tooth_buccal /= weight;
-    present /= weight;
     RidgeSection r;
     r.base_z = cervical - kVestibuleDepthMm;
-    // The crest such that the ridge meets the crown's buccal contour at the margin height:
-    // z(o) = base + (crest − base)·(1 − (o/E)^n)^(1/n).
-    const double frac =
-        std::pow(1.0 - std::pow(std::clamp(tooth_buccal / buccal, 0.0, 0.99), kRidgeExponent),
-                 1.0 / kRidgeExponent);
-    const double margin = cervical + kMarginAboveCervicalMm;
-    const double crest_present = r.base_z + (margin - r.base_z) / frac;
-    const double crest_missing = cervical - 0.5;
-    r.crest_z = crest_missing + present * (crest_present - crest_missing);
-    for (const auto& [at, height] : papillae_)
+    r.crest_z = crest / weight;
+    for (const auto& [at, height] : papillae_) {
       r.papilla_mm += height * std::exp(-Square((s - at) / 1.0));
+    }
     r.buccal_mm = buccal;
     r.lingual_mm = lingual;
     // Beyond the last teeth the ridge rounds off, lower and narrower.
@@ -1378,6 +1389,9 @@ DentalArch MakeDentalArch(const DentalArchOptions& options) {
     slot.tip_rad = Radians(options.rotation_variation_deg * normal.Next());
     slot.setting = (upper ? kUpperSettings : kLowerSettings)[position - 1];
     slot.shape = MakeCrownShape(jaw, slot.kind, slot.size);
+    slot.prepared = std::find(options.preparations.begin(), options.preparations.end(), fdi) !=
+                    options.preparations.end();
+    slot.margin_mm = std::min(options.preparation_margin_mm, 0.25 * slot.shape.wall_top);
     slots.push_back(std::move(slot));
   }
   tbb::parallel_for(size_t{0}, slots.size(), [&](size_t i) { PrepareSlot(&slots[i]); });
@@ -1439,12 +1453,10 @@ DentalArch MakeDentalArch(const DentalArchOptions& options) {
     tooth.kind = kKindNames[static_cast<int>(slot.kind)];
     tooth.size = slot.size;
     CrownShape shape = slot.shape;
-    tooth.prepared =
-        std::find(options.preparations.begin(), options.preparations.end(), slot.fdi) !=
-        options.preparations.end();
+    tooth.prepared = slot.prepared;
     if (tooth.prepared) {
       shape.prepared = true;
-      shape.margin_mm = std::min(options.preparation_margin_mm, 0.25 * shape.wall_top);
+      shape.margin_mm = slot.margin_mm;
       const double m = shape.margin_mm;
       const double smallest = std::min({shape.md.Eval(m, shape.wall_top),
                                         shape.buccal.Eval(m, shape.wall_top),
@@ -1598,19 +1610,6 @@ struct HeightGrid {
   }
 };
 
-// The reference points of tooth `fdi` in the lower frame (upper teeth through
-// lower_from_upper), or false when it is missing or prepared.
-bool Landmarks(const DentalArch& arch,
-               int fdi,
-               const Eigen::Isometry3d& transform,
-               std::vector<Eigen::Vector3d>* tips) {
-  const DentalTooth* tooth = arch.Find(fdi);
-  if (tooth == nullptr || tooth->prepared || tooth->cusp_tips.empty()) return false;
-  tips->clear();
-  for (const Eigen::Vector3d& p : tooth->cusp_tips) tips->push_back(transform * p);
-  return true;
-}
-
 }  // namespace
 
 Eigen::Isometry3d OcclusionPose(const DentalArch& upper, const DentalArch& lower) {
@@ -1629,29 +1628,22 @@ Eigen::Isometry3d OcclusionPose(const DentalArch& upper, const DentalArch& lower
   }
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   pose.linear() = Eigen::Vector3d(-1.0, 1.0, -1.0).asDiagonal();  // 180° about y
-  // Antero-posterior: Class I molars, else canines, else the incisal overjet.
+  // Antero-posterior: Class I molars, the upper mesio-buccal cusp over the lower buccal
+  // groove (between its mesio-buccal and disto-buccal cusps), averaged over the sides that
+  // have both natural first molars; else the incisal overjet that relation gives the nominal
+  // arches.
   double shift_y = 0.0;
   int relations = 0;
-  std::vector<Eigen::Vector3d> up, low, low2;
   for (const auto& [u, l] : {std::pair{16, 46}, std::pair{26, 36}}) {
-    // Upper mesio-buccal cusp over the lower buccal groove (between its MB and DB cusps).
-    if (Landmarks(upper, u, pose, &up) &&
-        Landmarks(lower, l, Eigen::Isometry3d::Identity(), &low)) {
-      shift_y += 0.5 * (low[0].y() + low[1].y()) - up[0].y();
-      ++relations;
-    }
+    const DentalTooth* up = upper.Find(u);
+    const DentalTooth* low = lower.Find(l);
+    if (up == nullptr || low == nullptr || up->cusp_tips.empty() || low->cusp_tips.empty())
+      continue;
+    shift_y +=
+        0.5 * (low->cusp_tips[0].y() + low->cusp_tips[1].y()) - (pose * up->cusp_tips[0]).y();
+    ++relations;
   }
-  if (relations == 0) {
-    for (const auto& [u, l, l2] : {std::tuple{13, 43, 44}, std::tuple{23, 33, 34}}) {
-      if (Landmarks(upper, u, pose, &up) &&
-          Landmarks(lower, l, Eigen::Isometry3d::Identity(), &low) &&
-          Landmarks(lower, l2, Eigen::Isometry3d::Identity(), &low2)) {
-        shift_y += 0.5 * (low[0].y() + low2[0].y()) - up[0].y();
-        ++relations;
-      }
-    }
-  }
-  pose.translation().y() = relations > 0 ? shift_y / relations : 2.5;
+  pose.translation().y() = relations > 0 ? shift_y / relations : kIncisalOverjetMm;
   // Vertical: lowered onto the lower crowns until the first contact.
   HeightGrid lower_top, upper_bottom;
   Eigen::AlignedBox3d box;

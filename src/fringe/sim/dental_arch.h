@@ -186,12 +186,13 @@ void AddDentalArch(const DentalArch& arch,
                    Scene* scene);
 
 /// The pose of the upper jaw in the lower jaw's frame (lower_from_upper) in centric
-/// occlusion: the upper jaw turned 180° about y over the lower, midlines aligned (x), the
-/// upper first molars' mesio-buccal cusps over the lower first molars' buccal grooves
-/// (Class I; without first molars on either side the upper canine over the lower canine–
-/// first premolar embrasure, without those a 2.5 mm incisal overjet), then lowered along z
-/// until the first contact between crowns (tested on a 0.1 mm grid). The upper buccal cusps
-/// then lie outside the lower ones and the incisors overlap ≈ 2 mm horizontally and
+/// occlusion: the upper jaw turned 180° about y over the lower, midlines aligned (x = 0),
+/// Class I molars (the upper first molars' mesio-buccal cusp tips over the lower first
+/// molars' buccal grooves, averaged over the sides with both natural first molars; without
+/// any, the upper incisal edges 3.3 mm in front of the lower ones, what Class I gives the
+/// nominal arches), then lowered along z onto the lower crowns until they touch (tested on a
+/// 0.1 mm grid, no penetration there). The upper buccal cusps then lie outside the lower
+/// ones, the molars interdigitate and the incisors overlap ≈ 2 mm horizontally and
 /// vertically. Throws InvalidArgumentError unless `upper` is an upper and `lower` a lower
 /// jaw, or when either has no tooth.
 Eigen::Isometry3d OcclusionPose(const DentalArch& upper, const DentalArch& lower);

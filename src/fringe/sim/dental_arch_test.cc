@@ -647,6 +647,15 @@ TEST(DentalArch, PreparationIsATaperedStumpBelowTheCrown) {
     ASSERT_GE(n, 4) << fdi;
     const double slope = (n * szw - sz * sw) / (n * szz - sz * sz);
     EXPECT_NEAR(-slope, std::tan(6.0 * std::numbers::pi / 180.0), 0.005) << fdi;
+    // The margin is free: the gingiva under the stump stays 0.5 mm below it (the margin lies
+    // 1 mm above the cervical line, the tooth frame's z = 0).
+    const Eigen::Vector3d margin = prep.jaw_from_tooth * Eigen::Vector3d(0.0, 0.0, 1.0);
+    double gum = -std::numeric_limits<double>::infinity();
+    for (const Eigen::Vector3f& v : arch.gingiva.vertices) {
+      if ((v.cast<double>() - prep.center).head<2>().norm() < 1.5)
+        gum = std::max(gum, static_cast<double>(v.z()));
+    }
+    EXPECT_LT(gum, margin.z() - 0.3) << fdi;
     // The chamfer: the axial wall starts 1 mm inside the natural crown's contour at the margin
     // (1 mm above the cervical line). 0.01 mm: the natural crown's rings interpolated over
     // 0.15 mm and the fit.
@@ -720,6 +729,34 @@ TEST(DentalArch, OcclusionSeatsTheUpperArchOverTheLower) {
             "OcclusionPose: the first arch is a lower jaw (expected upper)");
   EXPECT_EQ(ErrorMessage([&] { OcclusionPose(upper, upper); }),
             "OcclusionPose: the second arch is an upper jaw (expected lower)");
+}
+
+TEST(DentalArch, OcclusionWithoutFirstMolarsKeepsTheOverjet) {
+  // Without first molars the pose falls back on the incisal overjet the Class I relation
+  // gives the nominal arches (3.3 mm edge to edge), and still seats the arches without
+  // penetration (0.3 mm, as above).
+  DentalArchOptions options = Options(Jaw::kUpper, 0.3);
+  options.missing = {16};
+  options.preparations = {26};
+  const DentalArch upper = MakeDentalArch(options);
+  const DentalArch lower = MakeDentalArch(Options(Jaw::kLower, 0.3));
+  const Eigen::Isometry3d lower_from_upper = OcclusionPose(upper, lower);
+  EXPECT_DOUBLE_EQ(lower_from_upper.translation().y(), 3.3);
+  std::vector<TriangleMesh> lower_crowns;
+  for (const DentalTooth& t : lower.teeth) lower_crowns.push_back(t.mesh);
+  const HeightField lower_top(lower_crowns, true);
+  double penetration = -std::numeric_limits<double>::infinity();
+  for (const DentalTooth& t : upper.teeth) {
+    for (const Eigen::Vector3f& v : Transformed(t.mesh, lower_from_upper).vertices) {
+      const double l = lower_top.At(v.x(), v.y());
+      if (!std::isnan(l)) penetration = std::max(penetration, l - v.z());
+    }
+  }
+  EXPECT_LE(penetration, 0.3);
+  EXPECT_GE(penetration, -0.15);
+  // With all first molars the nominal arches give that overjet within 0.3 mm.
+  const Eigen::Isometry3d nominal = OcclusionPose(ExactArch(Jaw::kUpper), ExactArch(Jaw::kLower));
+  EXPECT_NEAR(nominal.translation().y(), 3.3, 0.3);
 }
 
 TEST(DentalArch, CombinedLabelsEveryTriangle) {
