@@ -431,7 +431,12 @@ CrownShape MakeCrownShape(Jaw jaw, Kind kind, const CrownSize& size) {
       // Shovel-shaped: a labial face converging to a thin incisal edge, a lingual fossa
       // between marginal ridges above the cingulum; contact areas in the incisal third.
       c.exponent = upper ? 2.4 : 2.3;
-      c.md = profile(a, upper ? (kind == Kind::kCentral ? 0.82 : 0.77) : 0.7, 0.75, 0.94, 0.0);
+      // Rounded incisal angles: the mesio-distal width converges over the incisal fifth.
+      c.md = profile(a,
+                     upper ? (kind == Kind::kCentral ? 0.82 : 0.77) : 0.7,
+                     0.75,
+                     upper ? (kind == Kind::kCentral ? 0.84 : 0.8) : 0.9,
+                     1.0);
       c.buccal = profile(b, 0.88, 0.22, upper ? 0.15 : 0.13, 1.0);
       c.lingual = profile(b, 0.85, 0.2, upper ? 0.1 : 0.17, 0.6);
       c.fossa = upper ? 0.35 : 0.15;

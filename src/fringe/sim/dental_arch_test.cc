@@ -478,13 +478,15 @@ TEST(DentalArch, HeightOfContourAboveTheGumLineHidesTheCervix) {
       mesh.vertices.clear();
       for (const Eigen::Vector3d& p : local) mesh.vertices.push_back(p.cast<float>());
       const HeightField top({mesh}, true);
-      int checked = 0;
-      for (size_t i = 0; i < local.size() && checked < 24; i += 37) {
-        if (local[i].z() < 0.0 || local[i].z() > 0.3) continue;
-        EXPECT_GT(top.At(local[i].x(), local[i].y()), 1.0) << t.fdi;
-        ++checked;
+      std::vector<Eigen::Vector3d> cervical;
+      for (const Eigen::Vector3d& p : local) {
+        if (p.z() >= 0.0 && p.z() <= 0.3) cervical.push_back(p);
       }
-      EXPECT_GT(checked, 5) << t.fdi;
+      ASSERT_GE(cervical.size(), 24u) << t.fdi;
+      for (size_t k = 0; k < 24; ++k) {
+        const Eigen::Vector3d& p = cervical[k * cervical.size() / 24];
+        EXPECT_GT(top.At(p.x(), p.y()), 1.0) << t.fdi;
+      }
     }
   }
 }
