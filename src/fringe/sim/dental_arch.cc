@@ -5,7 +5,6 @@
 #include <tbb/parallel_for.h>
 
 #include <algorithm>
-#include <array>
 #include <cmath>
 #include <functional>
 #include <limits>
@@ -113,8 +112,8 @@ void CheckTooth(int fdi) {
 
 const char* JawRange(Jaw jaw) { return jaw == Jaw::kUpper ? "11-17, 21-27" : "31-37, 41-47"; }
 
-// Standard normal draws, clipped at ±3, from a fixed engine and Box–Muller: the same seed
-// gives the same numbers on every platform.
+// Standard normal draws, clipped at ±3, from mt19937_64 and Box–Muller (not the standard
+// library's distributions, whose algorithms differ between implementations).
 class NormalSource {
  public:
   explicit NormalSource(uint64_t seed) : engine_(seed) {}
@@ -249,8 +248,9 @@ TriangleMesh MakeRingSurface(const SurfaceFunction& position,
 
 // Half-width of the cross-sections along one direction as a function of the height w:
 // rising from `cervical`·max at the cervical line to max at the height of contour (a
-// parabola, continued below into the root), then converging to `rim`·max at the top of the
-// axial wall (cos², or for `straight` = 1 a flatter 1 − τ^1.6 for the incisors' wedge).
+// parabola, continued below into the root, at least 0.3·max), then converging to `rim`·max
+// at the top of the axial wall: 1 − τ^1.6 (`straight` = 1; convex, meeting the occlusal
+// table's slope) or cos² (`straight` = 0; vertical at the top), or a blend.
 struct Profile {
   double max_mm = 1.0;
   double cervical = 0.9;
@@ -1229,6 +1229,29 @@ TriangleMesh MakeGingiva(const ArchCurve& curve,
   return mesh;
 }
 
+// Turns the natural crown `shape` of `slot` into its preparation: margin, chamfer (at most
+// 35 % of the smallest half-width there), taper and stump height (the crown height less the
+// reduction, 2/3 of it for incisors and canines), keeping at least 0.4 mm of half-width at
+// the top and 0.5 mm of axial wall.
+void Prepare(const DentalArchOptions& options, const Slot& slot, CrownShape* shape) {
+  shape->prepared = true;
+  shape->margin_mm = slot.margin_mm;
+  const double m = shape->margin_mm;
+  const double smallest = std::min({shape->md.Eval(m, shape->wall_top),
+                                    shape->buccal.Eval(m, shape->wall_top),
+                                    shape->lingual.Eval(m, shape->wall_top)});
+  shape->chamfer_mm = std::min(options.preparation_chamfer_mm, 0.35 * smallest);
+  shape->taper = std::tan(Radians(options.preparation_taper_deg));
+  const double reduction = IsAnterior(slot.kind) ? options.preparation_reduction_mm * 2.0 / 3.0
+                                                 : options.preparation_reduction_mm;
+  const double axial_start = shape->margin_mm + shape->chamfer_mm;
+  const double max_wall = shape->taper > 0.0 ? (smallest - 0.4 - shape->chamfer_mm) / shape->taper
+                                             : std::numeric_limits<double>::infinity();
+  const double top =
+      std::min(shape->height_mm - reduction, axial_start + max_wall + shape->stump_dome_mm);
+  shape->stump_top_mm = std::max(top, axial_start + 0.5 + shape->stump_dome_mm);
+}
+
 // Catmull–Rom spline through `points`, resampled every ≈ `spacing` mm.
 std::vector<Eigen::Vector3d> SmoothPolyline(const std::vector<Eigen::Vector3d>& points,
                                             double spacing) {
@@ -1459,26 +1482,7 @@ DentalArch MakeDentalArch(const DentalArchOptions& options) {
     tooth.size = slot.size;
     CrownShape shape = slot.shape;
     tooth.prepared = slot.prepared;
-    if (tooth.prepared) {
-      shape.prepared = true;
-      shape.margin_mm = slot.margin_mm;
-      const double m = shape.margin_mm;
-      const double smallest = std::min({shape.md.Eval(m, shape.wall_top),
-                                        shape.buccal.Eval(m, shape.wall_top),
-                                        shape.lingual.Eval(m, shape.wall_top)});
-      shape.chamfer_mm = std::min(options.preparation_chamfer_mm, 0.35 * smallest);
-      shape.taper = std::tan(Radians(options.preparation_taper_deg));
-      const double reduction = IsAnterior(slot.kind) ? options.preparation_reduction_mm * 2.0 / 3.0
-                                                     : options.preparation_reduction_mm;
-      double top = shape.height_mm - reduction;
-      // Keep at least 0.4 mm of half-width at the top and 0.5 mm of axial wall.
-      const double axial_start = shape.margin_mm + shape.chamfer_mm;
-      const double max_inset = smallest - 0.4;
-      const double max_wall = shape.taper > 0.0 ? (max_inset - shape.chamfer_mm) / shape.taper
-                                                : std::numeric_limits<double>::infinity();
-      top = std::min(top, axial_start + max_wall + shape.stump_dome_mm);
-      shape.stump_top_mm = std::max(top, axial_start + 0.5 + shape.stump_dome_mm);
-    }
+    if (tooth.prepared) Prepare(options, slot, &shape);
     TriangleMesh local = MakeCrownMesh(shape, options.resolution_mm);
     const bool mirrored = slot.linear.determinant() < 0.0;
     for (Eigen::Vector3f& v : local.vertices) v = slot.ToJaw(v.cast<double>()).cast<float>();

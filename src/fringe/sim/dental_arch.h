@@ -99,7 +99,7 @@ struct DentalArchOptions {
   /// Neighbouring crowns are placed this far apart at their contact areas, mm, in [0, 0.1].
   double contact_gap_mm = 0.02;
   /// Target edge length of the crown meshes, mm, in [0.02, 1] (the buried root stump uses
-  /// 3×): ≈ 1.2 M triangles for a jaw at 0.08 mm, ∝ 1/resolution².
+  /// 3×): ≈ 1.0–1.15 M triangles for a jaw at 0.08 mm, ∝ 1/resolution².
   double resolution_mm = 0.08;
   /// Target edge length of the gingiva and palate, mm, in [0.02, 2] (a smooth surface).
   double gingiva_resolution_mm = 0.25;
@@ -119,8 +119,8 @@ struct DentalTooth {
   std::string kind;
   bool prepared = false;  ///< a crown preparation (stump) instead of the crown.
   /// Jaw frame, closed (every edge shared by two triangles), counter-clockwise seen from
-  /// outside, vertex normals. The crown from 1.5 mm below its cervical line up; its lower
-  /// part is buried in the gingiva.
+  /// outside, vertex normals. The crown and a root stump 2 mm deep below its cervical line;
+  /// the lower part is buried in the gingiva.
   TriangleMesh mesh;
   Eigen::Isometry3d jaw_from_tooth = Eigen::Isometry3d::Identity();  ///< see the header.
   CrownSize size;  ///< this tooth's crown (drawn about the nominal size; before preparation).
