@@ -8,6 +8,7 @@ add_executable(fringe
   mesh_command.cc
   register_command.cc
   merge_command.cc
+  ios_command.cc
   evaluate_command.cc
   acceptance_command.cc
   calibrate_command.cc
@@ -27,6 +28,9 @@ if(FRINGE_BUILD_TESTS)
   add_test(NAME cli/cli_multiview_test
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_multiview_test.sh $<TARGET_FILE:fringe>)
   set_tests_properties(cli/cli_multiview_test PROPERTIES TIMEOUT 900)
+  add_test(NAME cli/cli_ios_test
+           COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_ios_test.sh $<TARGET_FILE:fringe>)
+  set_tests_properties(cli/cli_ios_test PROPERTIES TIMEOUT 900)
   add_test(NAME cli/cli_acceptance_test
            COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/cli_acceptance_test.sh $<TARGET_FILE:fringe>)
   set_tests_properties(cli/cli_acceptance_test PROPERTIES TIMEOUT 600)

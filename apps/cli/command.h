@@ -37,6 +37,7 @@ std::unique_ptr<Command> MakeMeshCommand();
 std::unique_ptr<Command> MakeRegisterCommand();
 std::unique_ptr<Command> MakeMergeCommand();
 std::unique_ptr<Command> MakeScan360Command();
+std::unique_ptr<Command> MakeIosCommand();
 std::unique_ptr<Command> MakeEvaluateCommand();
 std::unique_ptr<Command> MakeAcceptanceCommand();
 std::unique_ptr<Command> MakeCalibrateCommand();

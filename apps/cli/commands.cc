@@ -12,6 +12,7 @@ std::vector<std::unique_ptr<Command>> MakeCommands() {
   commands.push_back(MakeRegisterCommand());
   commands.push_back(MakeMergeCommand());
   commands.push_back(MakeScan360Command());
+  commands.push_back(MakeIosCommand());
   commands.push_back(MakeEvaluateCommand());
   commands.push_back(MakeAcceptanceCommand());
   commands.push_back(MakeCalibrateCommand());

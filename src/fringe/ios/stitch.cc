@@ -32,6 +32,13 @@ std::string Num(double v) {
   return s.str();
 }
 
+// Products of many rigid motions drift off the rotation group by rounding; back onto it.
+Eigen::Isometry3d Rigid(const Eigen::Isometry3d& pose) {
+  Eigen::Isometry3d out = pose;
+  out.linear() = Eigen::Quaterniond(pose.linear()).normalized().toRotationMatrix();
+  return out;
+}
+
 // Unit normals of an organized map from central differences over ±2 pixels, turned towards
 // the camera; NaN where a neighbour is missing.
 cv::Mat MapNormals(const cv::Mat& xyz) {
@@ -256,7 +263,7 @@ Alignment Align(const std::vector<Sample>& samples,
     if (omega.norm() > 0.0)
       delta.linear() = Eigen::AngleAxisd(omega.norm(), omega.normalized()).toRotationMatrix();
     delta.translation() = c_world - delta.linear() * c_world + step.tail<3>();
-    out.world_from_source = delta * out.world_from_source;
+    out.world_from_source = Rigid(delta * out.world_from_source);
     // Robust σ from the median absolute residual; the gate follows it down.
     auto middle = total.abs_residuals.begin() + total.abs_residuals.size() / 2;
     std::nth_element(total.abs_residuals.begin(), middle, total.abs_residuals.end());
@@ -423,7 +430,7 @@ struct Stitcher::Impl {
     const Stored& b = accepted.back();
     if (b.history_index - a.history_index != 1) return last;
     if (history.back().index != b.history_index) return last;  // a rejection since
-    return last * (a.pose.inverse() * last);
+    return Rigid(last * (a.pose.inverse() * last));
   }
 
   bool NewKeyframe(const Eigen::Isometry3d& pose) const {
@@ -505,11 +512,24 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
     std::string reason;
     bool ok = m.Acceptable(a, &reason);
     if (!ok) {
-      // Lost: try again from the keyframes' own poses, the most recent first.
+      // Lost: try again from the last pose moved sideways (the probe moved further than the
+      // motion model said, or before it knew a velocity), then from the keyframes' own poses,
+      // the most recent first.
+      std::vector<Eigen::Isometry3d> starts;
+      const Eigen::Isometry3d last = m.accepted.back().pose;
+      for (double step : {1.0, 2.0, 3.0}) {
+        for (int k = 0; k < 8; ++k) {
+          const double a = k * std::numbers::pi / 4.0;
+          starts.push_back(last * Eigen::Translation3d(step * std::cos(a), step * std::sin(a), 0.0));
+        }
+      }
+      for (size_t i = 0; i < m.keyframes.size(); ++i) {
+        starts.push_back(m.accepted[m.keyframes[m.keyframes.size() - 1 - i]].pose);
+      }
       const int attempts =
-          std::min<int>(m.options.relocalization_attempts, static_cast<int>(m.keyframes.size()));
+          std::min<int>(m.options.relocalization_attempts, static_cast<int>(starts.size()));
       for (int i = 0; i < attempts && !ok; ++i) {
-        const Eigen::Isometry3d from = m.accepted[m.keyframes[m.keyframes.size() - 1 - i]].pose;
+        const Eigen::Isometry3d& from = starts[i];
         Alignment b = Align(
             samples, m.TargetsNear(from, m.options.target_keyframes), m.camera, from, m.options);
         std::string why;
@@ -526,7 +546,7 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
         status.rms_mm = a.rms_mm;
         status.constraint = a.constraint;
         return reject(attempts > 0 ? reason + "; not found again from " + std::to_string(attempts) +
-                                         " keyframe poses"
+                                         " other starts"
                                    : reason);
       }
     }
@@ -651,7 +671,7 @@ LoopClosureReport Stitcher::CloseLoops(const ProgressCallback& progress) {
     open3d::utility::SetVerbosityLevel(verbosity);
     out.pruned_edges = out.loop_edges;
     for (const reg::PoseGraphEdge& g : graph.edges_) out.pruned_edges -= g.uncertain_ ? 1 : 0;
-    for (int i = 0; i < n; ++i) after[i].matrix() = graph.nodes_[i].pose_;
+    for (int i = 0; i < n; ++i) after[i] = Rigid(Eigen::Isometry3d(graph.nodes_[i].pose_));
   }
   out.optimize_ms = MillisecondsSince(t0);
   // Every patch moves with its keyframe.
@@ -664,7 +684,7 @@ LoopClosureReport Stitcher::CloseLoops(const ProgressCallback& progress) {
     const Eigen::Isometry3d correction = after[k] * before[k].inverse();
     out.max_correction_mm =
         std::max(out.max_correction_mm, (after[k].translation() - before[k].translation()).norm());
-    s.pose = correction * s.pose;
+    s.pose = Rigid(correction * s.pose);
     m.history[s.history_index].world_from_patch = s.pose;
   }
   t0 = std::chrono::steady_clock::now();

@@ -33,14 +33,14 @@ namespace fringe {
 
 struct StitchOptions {
   int sample_step = 5;                 ///< every k-th pixel (both axes) is an ICP sample, >= 1.
-  double max_correspondence_mm = 0.5;  ///< the first iteration's gate, > 0.
+  double max_correspondence_mm = 1.5;  ///< the first iteration's gate, > 0.
   double min_gate_mm = 0.04;           ///< the gate shrinks to max(3 robust σ, this), > 0.
   int max_iterations = 15;             ///< >= 1.
   double max_normal_angle_deg = 35.0;  ///< pairs whose normals differ more are refused, (0, 90].
   /// A patch is accepted when at least this fraction of its samples found a partner, (0, 1].
   double min_overlap = 0.3;
   /// ... and its RMS point-to-plane residual is at most this, mm (> 0).
-  double max_rms_mm = 0.06;
+  double max_rms_mm = 0.03;
   /// ... and the pose is constrained: the smallest eigenvalue of the normalised JᵀJ (unit
   /// rotation at the patch radius, unit translation) is at least this fraction of the largest,
   /// (0, 1). A flat or cylindrical patch fails it ("too little shape").
@@ -51,9 +51,10 @@ struct StitchOptions {
   /// its view direction this many degrees (> 0).
   double keyframe_distance_mm = 1.2;
   double keyframe_angle_deg = 12.0;
-  /// Tracking is lost when ICP from the prediction fails; the patch is then tried from the
-  /// poses of up to this many keyframes (the most recent first; 0 = no re-localisation).
-  int relocalization_attempts = 24;
+  /// Tracking is lost when ICP from the prediction fails; the patch is then tried from up to
+  /// this many other starts (0 = no re-localisation): the last pose moved 1, 2 and 3 mm
+  /// sideways in 8 directions, then the keyframes' poses, the most recent first.
+  int relocalization_attempts = 48;
   /// Loop closure: keyframe pairs whose camera centres are within this distance and whose
   /// view directions within this angle are registered against each other (> 0).
   double loop_distance_mm = 9.0;

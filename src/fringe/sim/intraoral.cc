@@ -347,11 +347,16 @@ std::vector<PatchCapture> MakeScanPath(const std::vector<Eigen::Vector3d>& arch_
         const double a =
             std::clamp((time - prev.t_end) / std::max(g.t_begin - prev.t_end, 1e-9), 0.0, 1.0);
         const double smooth = a * a * (3.0 - 2.0 * a);
+        // The probe rolls over the teeth: its rotation turns (slerp) while the point it is
+        // focused on slides from one pass's start to the other's, so the surface in view moves
+        // slowly even while the probe turns fast.
         Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
         pose.linear() = Eigen::Quaterniond(from.linear())
                             .slerp(smooth, Eigen::Quaterniond(to.linear()))
                             .toRotationMatrix();
-        pose.translation() = (1.0 - smooth) * from.translation() + smooth * to.translation();
+        const Eigen::Vector3d ahead(0.0, 0.0, focus);
+        const Eigen::Vector3d point = (1.0 - smooth) * (from * ahead) + smooth * (to * ahead);
+        pose.translation() = point - pose.linear() * ahead;
         return pose;
       }
     }

@@ -92,7 +92,7 @@ struct ScanPathOptions {
   double speed_mm_s = 15.0;     ///< sweep speed along the arch, > 0.
   double patches_per_s = 10.0;  ///< patches captured (and stitched) per second, > 0.
   double tilt_deg = 50.0;       ///< buccal / lingual / bite view angle from occlusal, [0, 85].
-  double turn_s = 1.0;          ///< time to turn between passes, >= 0.
+  double turn_s = 2.0;          ///< time to turn between passes, >= 0.
   /// Hand tremor: σ of the smooth random wobble of the probe (about its focus point), mm and
   /// degrees (>= 0), with energy at 1–10 Hz (physiological tremor and slow drift).
   double tremor_mm = 0.05;

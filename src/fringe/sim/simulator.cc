@@ -91,6 +91,24 @@ Simulation Simulate(const Scene& scene,
         << "frames.poses: one pose per image needed";
   }
   const SceneTracer tracer(scene.objects);
+  return Simulate(scene, patterns, tracer, options, progress);
+}
+
+Simulation Simulate(const Scene& scene,
+                    std::span<const PatternSpec> patterns,
+                    const SceneTracer& tracer,
+                    const SimulationOptions& options,
+                    const ProgressCallback& progress) {
+  std::string why;
+  for (size_t k = 0; k < patterns.size(); ++k) {
+    FRINGE_CHECK(patterns[k].IsValid(&why)) << "pattern " << k << ": " << why;
+  }
+  FRINGE_CHECK(scene.IsValid(&why)) << "scene: " << why;
+  FRINGE_CHECK(options.IsValid(&why)) << "simulation options: " << why;
+  if (!scene.frames.poses.empty()) {
+    FRINGE_CHECK_GE(scene.frames.poses.size(), patterns.size())
+        << "frames.poses: one pose per image needed";
+  }
   Simulation simulation;
   simulation.images.resize(patterns.size());
   if (scene.frames.IsStatic()) {

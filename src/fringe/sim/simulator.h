@@ -12,6 +12,7 @@
 #include "fringe/io/ground_truth.h"
 #include "fringe/pattern/pattern.h"
 #include "fringe/sim/scene.h"
+#include "fringe/sim/tracer.h"
 
 #include <opencv2/core.hpp>
 
@@ -122,6 +123,16 @@ struct Simulation {
 /// or options are not valid, or when frames.poses has fewer poses than patterns.
 Simulation Simulate(const Scene& scene,
                     std::span<const PatternSpec> patterns,
+                    const SimulationOptions& options = {},
+                    const ProgressCallback& progress = {});
+
+/// The same with a tracer built beforehand from `scene.objects` (SceneTracer(scene.objects)):
+/// a sequence of captures of one scene from moving poses (a hand-held probe's patches) builds
+/// the acceleration structure once. `tracer` must have been built from objects identical to
+/// `scene.objects`.
+Simulation Simulate(const Scene& scene,
+                    std::span<const PatternSpec> patterns,
+                    const SceneTracer& tracer,
                     const SimulationOptions& options = {},
                     const ProgressCallback& progress = {});
 
