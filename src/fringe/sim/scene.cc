@@ -79,6 +79,14 @@ bool Primitive::IsValid(std::string* why) const {
   if (!(std::isfinite(shininess) && shininess > 0.0)) {
     return Fail(why, "shininess: must be finite and > 0 (got " + Num(shininess) + ")");
   }
+  if (!(subsurface_fraction >= 0.0 && subsurface_fraction <= 1.0)) {
+    return Fail(why,
+                "subsurface_fraction: must be in [0, 1] (got " + Num(subsurface_fraction) + ")");
+  }
+  if (!(std::isfinite(subsurface_sigma_mm) && subsurface_sigma_mm >= 0.0)) {
+    return Fail(
+        why, "subsurface_sigma_mm: must be finite and >= 0 (got " + Num(subsurface_sigma_mm) + ")");
+  }
   if (texture) {
     if (texture->empty() || texture->type() != CV_32FC1) {
       return Fail(why, "texture: must be a non-empty CV_32FC1 image");

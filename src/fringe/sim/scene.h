@@ -75,8 +75,9 @@ struct Primitive {
 
   /// Geometry finite and in range (radius > 0, |normal| > 0, size > 0, proper rotation,
   /// half_size >= 0, albedo in [0, 1], a valid mesh, scale > 0, specular >= 0,
-  /// shininess > 0, texture CV_32FC1). On failure returns false and says why, naming the
-  /// field (e.g. "radius: must be finite and > 0 (got -5)").
+  /// shininess > 0, texture CV_32FC1, subsurface_fraction in [0, 1], subsurface_sigma_mm
+  /// finite and >= 0). On failure returns false and says why, naming the field (e.g.
+  /// "radius: must be finite and > 0 (got -5)").
   bool IsValid(std::string* why) const;
 
   /// Plane: the two in-plane unit axes (e1, e2) that bound its square extent. e1 is the

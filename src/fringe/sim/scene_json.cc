@@ -216,6 +216,8 @@ Primitive ReadPrimitive(const Json& j,
   }
   p.specular = FiniteNumberOr(j, "specular", name, p.specular);
   p.shininess = FiniteNumberOr(j, "shininess", name, p.shininess);
+  p.subsurface_fraction = FiniteNumberOr(j, "subsurface_fraction", name, p.subsurface_fraction);
+  p.subsurface_sigma_mm = FiniteNumberOr(j, "subsurface_sigma_mm", name, p.subsurface_sigma_mm);
   std::string why;
   if (!p.IsValid(&why)) ThrowReason(name, why);
   return p;
@@ -426,6 +428,10 @@ void WriteSceneJson(const Scene& scene, const std::filesystem::path& path) {
     if (p.specular > 0.0) {
       o["specular"] = p.specular;
       o["shininess"] = p.shininess;
+    }
+    if (p.subsurface_fraction > 0.0 || p.subsurface_sigma_mm > 0.0) {
+      o["subsurface_fraction"] = p.subsurface_fraction;
+      o["subsurface_sigma_mm"] = p.subsurface_sigma_mm;
     }
     switch (p.kind) {
       case PrimitiveKind::kPlane:
