@@ -4,8 +4,9 @@
 // Virtual scanner throughput (1280×1024 camera unless stated): tracing the static geometry
 // once, and shading one pattern image from the cached hits — the analytic demo scene, the
 // physically based pixel-grid projector + shot-noise sensor on the face mesh, scaling with
-// samples per pixel and with mesh size (1 K – 1 M triangles). items/s = camera pixels/s; time
-// per iteration = ms per image (shading) or per trace.
+// samples per pixel and with mesh size (1 K – 1 M triangles), and a 12-image scan of the tooth
+// with and without sub-surface scattering. items/s = camera pixels/s; time per iteration = ms
+// per image (shading), per trace or per scan.
 #include "fringe/pattern/pattern.h"
 #include "fringe/sim/mesh.h"
 #include "fringe/sim/scene.h"
@@ -218,6 +219,40 @@ BENCHMARK(BM_ShadeMeshSphere)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime()
     ->MeasureProcessCPUTime();
+
+// ---- Sub-surface scattering ---------------------------------------------------------------
+
+// A 12-image scan (4-step × 1, 8, 64 periods) of the "tooth" scene (640×480, 185 K-triangle
+// mesh, pixel grid, physical sensor), trace + shade. Arg: σ of the enamel's sub-surface
+// scattering in µm at f = 0.5 (0 = opaque, the scene as built in); the kernel covers σ ≈ 3.6–5
+// camera pixels at 100 µm.
+void BM_SimulateTooth12(benchmark::State& state) {
+  Scene scene = MakeBuiltInScene("tooth");
+  const double sigma_um = static_cast<double>(state.range(0));
+  if (sigma_um > 0.0) {
+    scene.objects[0].subsurface_fraction = 0.5;
+    scene.objects[0].subsurface_sigma_mm = sigma_um * 1e-3;
+  }
+  const std::vector<PatternSpec> patterns =
+      MakeSinusoidSet(Axis::kX, std::vector<double>{1.0, 8.0, 64.0}, 4);
+  for (auto _ : state) {
+    Simulation sim = Simulate(scene, patterns);
+    benchmark::DoNotOptimize(sim.images.back().data);
+  }
+  const int pixels = scene.calibration.camera.width * scene.calibration.camera.height;
+  state.SetItemsProcessed(state.iterations() * pixels * static_cast<long>(patterns.size()));
+  state.SetLabel(sigma_um > 0.0 ? "f 0.5, sigma " + std::to_string(state.range(0)) + " um"
+                                : "opaque");
+}
+BENCHMARK(BM_SimulateTooth12)
+    ->Arg(0)
+    ->Arg(50)
+    ->Arg(100)
+    ->Arg(300)
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime()
+    ->MeasureProcessCPUTime()
+    ->Iterations(3);
 
 }  // namespace
 }  // namespace fringe

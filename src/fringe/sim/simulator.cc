@@ -113,16 +113,12 @@ Simulation Simulate(const Scene& scene,
   simulation.images.resize(patterns.size());
   if (scene.frames.IsStatic()) {
     TracedScene traced = TraceSceneFrame(scene, tracer, 0, options, progress);
-    {
-      Progress render_progress(progress, "simulate: render", static_cast<long>(patterns.size()));
-      for (size_t k = 0; k < patterns.size(); ++k) {
-        ShadePattern(traced,
-                     ProjectedPattern(scene, patterns[k], k),
-                     static_cast<int>(k),
-                     &simulation.images[k]);
-        render_progress.Advance();
-      }
+    std::vector<PatternSpec> projected;
+    projected.reserve(patterns.size());
+    for (size_t k = 0; k < patterns.size(); ++k) {
+      projected.push_back(ProjectedPattern(scene, patterns[k], k));
     }
+    ShadePatterns(traced, projected, 0, &simulation.images, progress);
     simulation.truth = std::move(traced.truth);
   } else {
     Progress render_progress(

@@ -49,6 +49,34 @@ struct ProjectorTaps {
   float sum_u = 0.0f, sum_v = 0.0f;  ///< Σ wu, Σ wv (for patterns that vary along one axis).
 };
 
+/// Sub-surface scattering of a traced scene (Primitive::subsurface_fraction and
+/// subsurface_sigma_mm; docs/simulation.md, "Sub-surface scattering"): what the shading needs to
+/// spread each scattering object's diffuse projector light over its own pixels. Empty
+/// (`active` false, no maps) when no object has both a fraction and a σ > 0: such a scene is
+/// shaded by the opaque path alone, and its images are bit for bit those of an opaque scene.
+struct TracedSubsurface {
+  bool active = false;
+  /// Per sample (the layout of TracedScene::sample_white): the diffuse (albedo) part of
+  /// sample_white, DN for a white projector pixel — the light that enters and scatters. The
+  /// specular lobe and ambient light do not scatter.
+  std::vector<float> sample_diffuse;
+  /// H×W: index of the scattering object the pixel's centre ray sees; -1 where the ray sees
+  /// none (nothing, or an object that does not scatter).
+  cv::Mat_<int32_t> object;
+  /// H×W each: the surface point of the centre ray, mm, camera frame (the 3D distances of the
+  /// kernel); 0 where `object` is -1.
+  cv::Mat_<float> x, y, z;
+  /// H×W: the surface area the pixel sees (its footprint on the tangent plane, |a × b|), mm².
+  cv::Mat_<float> area_mm2;
+  /// H×W: the angle between the centre rays of neighbouring pixels, radians (the smaller of the
+  /// x and y neighbours): any surface point within r of the pixel's point X lies within
+  /// r/((|X| − r)·pitch) pixels of it in the image, whatever the surface does there.
+  cv::Mat_<float> pitch_rad;
+  /// Per object: its subsurface_fraction and subsurface_sigma_mm, both 0 for one that does not
+  /// scatter.
+  std::vector<float> fraction, sigma_mm;
+};
+
 /// A scene traced once from the camera: per-pixel radiometry that every pattern reuses.
 struct TracedScene {
   GroundTruth truth;  ///< geometry, lit mask, modulation, projector_uv, objects.
@@ -77,6 +105,7 @@ struct TracedScene {
   std::vector<ProjectorTaps> sample_taps;  ///< pixel-grid sampling: weights per sample.
   SensorOptions sensor;                    ///< the scene's sensor (noise model, depth, ...).
   ProjectorOptions projector;              ///< the scene's projector options.
+  TracedSubsurface subsurface;             ///< sub-surface scattering (inactive: opaque).
 };
 
 /// The light a projector pixel emits for `pattern`, as the pixel-grid model sees it: the
@@ -110,6 +139,17 @@ void ShadePattern(const TracedScene& traced,
                   const PatternSpec& pattern,
                   int image_index,
                   cv::Mat* image);
+
+/// Shades patterns[k] as image first_index + k into (*images)[k] (resized to the pattern
+/// count): the images ShadePattern gives one by one, bit for bit, but with sub-surface
+/// scattering the kernel weights are computed once per batch of up to 15 patterns instead of
+/// once per image. `progress` advances once per image. Throws like ShadePattern (naming the
+/// pattern's image index).
+void ShadePatterns(const TracedScene& traced,
+                   std::span<const PatternSpec> patterns,
+                   int first_index,
+                   std::vector<cv::Mat>* images,
+                   const ProgressCallback& progress = {});
 
 struct Simulation {
   std::vector<cv::Mat> images;  ///< one per pattern, H×W CV_8UC1 or CV_16UC1.

@@ -1,5 +1,6 @@
 // Internal to fringe::sim (not installed): the noise model of the virtual scanner, shared by
-// the trace (sub-pixel, lens and interreflection strata) and the shading (sensor noise).
+// the trace (sub-pixel, lens and interreflection strata) and the shading (sensor noise), and
+// the sub-surface scattering kernel the shading calls (simulator_subsurface.cc).
 //
 // Counter-based Gaussian noise: each (seed, image, row) has a key hashed from the three;
 // pixels 2j and 2j+1 of the row take the two normals of Marsaglia's polar method fed by
@@ -10,10 +11,14 @@
 #pragma once
 
 #include "fringe/sim/scene.h"
+#include "fringe/sim/simulator.h"
+
+#include <opencv2/core.hpp>
 
 #include <cmath>
 #include <cstdint>
 #include <limits>
+#include <span>
 
 namespace fringe::sim_internal {
 
@@ -87,5 +92,24 @@ struct SensorModel {
         max_dn(s.MaxDn()),
         response_gamma(s.response_gamma) {}
 };
+
+// ---- Sub-surface scattering (simulator_subsurface.cc) ------------------------------------
+
+/// Channels of a scattering batch: up to kSubsurfaceChannels - 1 patterns' diffuse light, then
+/// the pixel area (the normalisation) in the last channel. Always all of them, so that every
+/// pattern's light takes the same arithmetic whatever the batch (a batch of one gives the
+/// images of a batch of fifteen bit for bit).
+inline constexpr int kSubsurfaceChannels = 16;
+
+/// Adds the light that scatters under the surface: for every pixel p of a scattering object
+/// (fraction f, σ) and every pattern k < linear.size(),
+///   linear[k](p) += f·Σ_q G(|X_q − X_p|)·mass[q][k] / Σ_q G(|X_q − X_p|)·mass[q][15]
+/// with G(r) = exp(−r²/(2σ²)) over the pixels q of the same object within 4σ (see the file).
+/// `mass`: H·W·kSubsurfaceChannels floats, [pixel][channel], area × diffuse light (0 off the
+/// scattering objects) and the area in the last channel; `linear`: up to 15 H×W images, DN, the
+/// light less f·diffuse.
+void ScatterSubsurface(const TracedSubsurface& subsurface,
+                       const float* mass,
+                       std::span<cv::Mat_<double>> linear);
 
 }  // namespace fringe::sim_internal

@@ -340,6 +340,26 @@ TracedScene TraceSceneFrame(const Scene& scene,
   traced.projector_uv.create(height, width);
   const size_t total = static_cast<size_t>(width) * height * spp;
   traced.sample_white.assign(total, 0.0f);
+  // Sub-surface scattering: the diffuse part of each sample and the per-pixel surface map.
+  TracedSubsurface& subsurface = traced.subsurface;
+  for (const Primitive& p : scene.objects) {
+    const bool scatters = p.subsurface_fraction > 0.0 && p.subsurface_sigma_mm > 0.0;
+    subsurface.fraction.push_back(scatters ? static_cast<float>(p.subsurface_fraction) : 0.0f);
+    subsurface.sigma_mm.push_back(scatters ? static_cast<float>(p.subsurface_sigma_mm) : 0.0f);
+    subsurface.active = subsurface.active || scatters;
+  }
+  if (subsurface.active) {
+    subsurface.sample_diffuse.assign(total, 0.0f);
+    subsurface.object.create(height, width);
+    subsurface.x.create(height, width);
+    subsurface.y.create(height, width);
+    subsurface.z.create(height, width);
+    subsurface.area_mm2.create(height, width);
+    subsurface.pitch_rad.create(height, width);
+  } else {
+    subsurface.fraction.clear();
+    subsurface.sigma_mm.clear();
+  }
   if (grid) {
     traced.sample_taps.assign(total, ProjectorTaps{});
   } else {
@@ -393,13 +413,16 @@ TracedScene TraceSceneFrame(const Scene& scene,
   std::mutex level_mutex;
 
   // Pattern-independent part of one sample: its white DN and its projector coordinate/taps.
+  // `diffuse`: the albedo part of `white` (what scatters under the surface).
   auto store_sample = [&](size_t index,
                           const Light& lt,
                           double white,
+                          double diffuse,
                           const Eigen::Vector2d& du_dx,
                           const Eigen::Vector2d& du_dy,
                           double footprint_scale) {
     traced.sample_white[index] = static_cast<float>(white);
+    if (subsurface.active) subsurface.sample_diffuse[index] = static_cast<float>(diffuse);
     if (!grid) {
       traced.sample_uv[index] = cv::Vec2d(lt.uv.x(), lt.uv.y());
       return;
@@ -448,6 +471,12 @@ TracedScene TraceSceneFrame(const Scene& scene,
             xyz_row[x] = cv::Vec3f(kNaN, kNaN, kNaN);
             normal_row[x] = cv::Vec3f(kNaN, kNaN, kNaN);
             id_row[x] = 0;
+            if (subsurface.active) {
+              subsurface.object(y, x) = -1;
+              subsurface.x(y, x) = subsurface.y(y, x) = subsurface.z(y, x) = 0.0f;
+              subsurface.area_mm2(y, x) = 0.0f;
+              subsurface.pitch_rad(y, x) = 0.0f;
+            }
             const size_t first = (static_cast<size_t>(y) * width + x) * spp;
 
             const cv::Vec3d& r00 = rays(y, x);
@@ -460,6 +489,28 @@ TracedScene TraceSceneFrame(const Scene& scene,
             // Centre ray: the ground truth (and the only sample of a pinhole 1-spp camera).
             const SurfacePoint c = Cast(f, Eigen::Vector3d::Zero(), ray);
             Light centre_light;
+            if (c.hit && subsurface.active && subsurface.fraction[c.object] > 0.0f) {
+              // The surface steps a, b of one pixel along x and y on the tangent plane (first
+              // order in the ray steps; |n·d| clamped at 0.02 so that grazing pixels keep a
+              // finite, large footprint).
+              const double t = c.X.norm();
+              const Eigen::Vector3d d = c.X / t;
+              double nd = c.n.dot(d);
+              nd = nd < 0.0 ? std::min(nd, -0.02) : std::max(nd, 0.02);
+              const Eigen::Vector3d delta_x = (ray + step_x).normalized() - d;
+              const Eigen::Vector3d delta_y = (ray + step_y).normalized() - d;
+              auto surface_step = [&](const Eigen::Vector3d& delta) {
+                return Eigen::Vector3d(t * (delta - d * (c.n.dot(delta) / nd)));
+              };
+              const Eigen::Vector3d a = surface_step(delta_x), b = surface_step(delta_y);
+              subsurface.pitch_rad(y, x) =
+                  static_cast<float>(std::min(delta_x.norm(), delta_y.norm()));
+              subsurface.object(y, x) = c.object;
+              subsurface.x(y, x) = static_cast<float>(c.X.x());
+              subsurface.y(y, x) = static_cast<float>(c.X.y());
+              subsurface.z(y, x) = static_cast<float>(c.X.z());
+              subsurface.area_mm2(y, x) = static_cast<float>(a.cross(b).norm());
+            }
             if (c.hit) {
               const Primitive& object = scene.objects[c.object];
               xyz_row[x] = cv::Vec3f(c.X.x(), c.X.y(), c.X.z());
@@ -491,7 +542,9 @@ TracedScene TraceSceneFrame(const Scene& scene,
                       f, Eigen::Vector3d::Zero(), ray, step_x, c.X, c.n, centre_light.uv);
                   const Eigen::Vector2d dy = FootprintStep(
                       f, Eigen::Vector3d::Zero(), ray, step_y, c.X, c.n, centre_light.uv);
-                  store_sample(first, centre_light, projector_row[x], dx, dy, 1.0);
+                  const double diffuse = f.light_scale * light.projector_dn * centre_light.cos_p *
+                                         centre_light.falloff * c.albedo;
+                  store_sample(first, centre_light, projector_row[x], diffuse, dx, dy, 1.0);
                 }
               }
             }
@@ -543,7 +596,12 @@ TracedScene TraceSceneFrame(const Scene& scene,
                                      camera_samples;
                 const Eigen::Vector2d dx = FootprintStep(f, origin, dir, sx, sp.X, sp.n, lt.uv);
                 const Eigen::Vector2d dy = FootprintStep(f, origin, dir, sy, sp.X, sp.n, lt.uv);
-                store_sample(first + s, lt, white, dx, dy, 1.0);
+                // Only light on the object the pixel's centre ray sees scatters over it.
+                const double diffuse = sp.object == c.object
+                                           ? f.light_scale * light.projector_dn * lt.cos_p *
+                                                 lt.falloff * sp.albedo / camera_samples
+                                           : 0.0;
+                store_sample(first + s, lt, white, diffuse, dx, dy, 1.0);
               }
               ambient_row[x] = static_cast<float>(ambient_sum / camera_samples);
             }
@@ -575,6 +633,7 @@ TracedScene TraceSceneFrame(const Scene& scene,
                                      lt.cos_p * lt.falloff / indirect_samples;
                 store_sample(first + camera_samples + s,
                              lt,
+                             white,
                              white,
                              Eigen::Vector2d(1.0, 0.0),
                              Eigen::Vector2d(0.0, 1.0),
