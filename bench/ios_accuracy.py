@@ -1,14 +1,14 @@
 #!/usr/bin/env python3
 """Full-arch accuracy of the virtual intraoral scanner, measured the way dental studies do.
 
-  bench/ios_accuracy.py --fringe build/apps/cli/fringe --out /tmp/ios_accuracy [--seeds 5]
+  bench/ios_accuracy.py --fringe build/apps/cli/fringe --out /tmp/ios_accuracy [--seeds 5] \
+      [--scan-flags "--camera-width 320 --speed 20 --rate 8"]
 
 Runs `fringe ios scan` on generated arches and prints markdown tables:
   * trueness over arch seeds 1..N (upper jaw, every error source on);
   * precision over N repeated scans of arch seed 1 (hand seeds 1..N);
   * the error budget on arch seed 1: each error source switched off in turn, and the
     enamel's sub-surface scattering switched on;
-  * the bite on arch seed 1 (both jaws, then `fringe ios bite`);
   * the per-stage times per patch.
 """
 import argparse
@@ -19,6 +19,9 @@ import sys
 import time
 
 
+SCAN_FLAGS = []
+
+
 def scan(fringe, folder, jaw, seed, extra=(), hand_seed=None):
     report = os.path.join(folder, jaw, "report.json")
     if os.path.exists(report):
@@ -26,7 +29,7 @@ def scan(fringe, folder, jaw, seed, extra=(), hand_seed=None):
     cmd = [fringe, "-q", "ios", "scan", "--jaw", jaw, "--seed", str(seed), "--chart", "bench", "-o", folder]
     if hand_seed is not None:
         cmd += ["--hand-seed", str(hand_seed)]
-    cmd += list(extra)
+    cmd += SCAN_FLAGS + list(extra)
     start = time.time()
     subprocess.run(cmd, check=True)
     print(f"  {' '.join(cmd[3:])}: {time.time() - start:.0f} s", file=sys.stderr)
@@ -44,9 +47,12 @@ def main():
     ap.add_argument("--seeds", type=int, default=5)
     ap.add_argument("--jaw", default="upper")
     ap.add_argument("--skip-budget", action="store_true")
-    ap.add_argument("--skip-bite", action="store_true")
+    ap.add_argument("--scan-flags", default="",
+                    help="flags for every `fringe ios scan`, e.g. \"--camera-width 320 --speed 20 --rate 8\"")
     a = ap.parse_args()
     os.makedirs(a.out, exist_ok=True)
+    SCAN_FLAGS.extend(a.scan_flags.split())
+    print(f"`fringe ios scan` flags: {a.scan_flags or '(defaults)'}\n")
 
     print(f"## Trueness, {a.jaw} jaw, arch seeds 1–{a.seeds}\n")
     print("| arch seed | patches (accepted) | scan s | RMS µm | (P90−P10)/2 µm | mean µm | worst tooth RMS µm | cross-arch errors µm |")
@@ -82,9 +88,8 @@ def main():
         print("| run | RMS µm | (P90−P10)/2 µm | cross-arch errors µm |")
         print("|---|---|---|---|")
         runs = [("everything on", []), ("no sensor noise", ["--no-noise"]),
-                ("no motion during a patch", ["--no-motion"]), ("no tremor", ["--tremor-mm", "0", "--tremor-deg", "0"]),
+                ("no motion during a patch", ["--no-motion"]),
                 ("no registration drift (true poses)", ["--no-drift"]),
-                ("no loop closure", ["--no-loop-closure"]),
                 ("enamel sub-surface scattering f = 0.5, σ = 0.1 mm", ["--subsurface", "0.5"])]
         for name, flags in runs:
             folder = os.path.join(a.out, "arch1" if not flags else "budget_" + "_".join(f.strip("-") for f in flags))
@@ -92,16 +97,6 @@ def main():
             cross = ", ".join(f"{c['a']}–{c['b']} {c['error_um']:+.1f}" for c in t["cross_arch"])
             print(f"| {name} | {um(t['rms_um'])} | {um(t['range_um'])} | {cross} |")
         print()
-
-    if not a.skip_bite:
-        folder = os.path.join(a.out, "arch1")
-        scan(a.fringe, folder, "lower" if a.jaw == "upper" else "upper", 1)
-        b = json.loads(subprocess.run([a.fringe, "-q", "ios", "bite", folder, "--json"], check=True,
-                                      capture_output=True, text=True).stdout)
-        t = b["truth"]
-        print("## Bite, arch seed 1\n")
-        print(f"inter-jaw pose error: {t['rotation_error_deg']:.4f}°; upper model points displaced "
-              f"{t['upper_points_rms_um']:.1f} µm RMS, {t['upper_points_max_um']:.1f} µm max\n")
 
     print("## Per patch (median over the trueness runs), ms\n")
     keys = ["reconstruct_ms_per_patch", "register_ms_per_patch", "fuse_ms_per_patch", "median_patch_ms"]

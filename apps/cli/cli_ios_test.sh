@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # `fringe ios` as a clinician's software runs it: a session created for a patient, a segment of
 # the upper and lower jaws scanned on the virtual probe (small camera), the session shown, the
-# last patches removed, the bite registered; a broken session and bad options giving one line
+# last patches removed, a repeated scan compared; a broken session and bad options giving one line
 # and exit code 2.
 set -u
 fringe="$1"
@@ -11,9 +11,10 @@ source "$(dirname "$0")/../../tests/lib/check.sh"
 check "help ios" bash -c "\"$fringe\" ios --help | grep -q 'remove-last'"
 check "help ios scan" bash -c "\"$fringe\" ios scan --help | grep -q -- '--tracker-error'"
 
-# The right molars and premolars (a quarter of the arch), occlusal pass, 200-pixel camera.
+# The right molars and premolars (a quarter of the arch), occlusal and buccal passes, a
+# 200-pixel camera.
 s="$work/session"
-quick=(--camera-width 200 --segment 0,0.25 --passes occlusal --speed 20 --rate 10)
+quick=(--camera-width 200 --segment 0,0.25 --passes occlusal buccal --speed 20 --rate 10)
 check "scan upper" "$fringe" -q ios scan --jaw upper --seed 3 --chart 1234 --name "Test Patient" \
   --teeth 16 --notes "check-up" "${quick[@]}" -o "$s"
 for f in session.json upper/model.stl upper/model.ply upper/patches.json upper/report.json \
@@ -34,15 +35,8 @@ import json,sys; s=json.load(open('$s/session.json'))
 sys.exit(0 if s['patient']['chart_number']=='1234' and s['patient']['teeth']==[16] and 'upper' in s['jaws'] else 1)"
 check "show" bash -c "\"$fringe\" ios show \"$s\" | grep -q 'Test Patient'"
 
-cp -r "$s" "$work/one"  # a session with the upper jaw only
-
-# The lower jaw into the same session (no chart needed any more), then the bite.
+# The lower jaw into the same session (no chart needed any more).
 check "scan lower" "$fringe" -q ios scan --jaw lower --seed 3 "${quick[@]}" -o "$s"
-check "bite" "$fringe" -q ios bite "$s"
-check "bite report" "$py" -c "
-import json,sys; b=json.load(open('$s/bite.json')); t=b['truth']
-print('bite: upper points off by', t['upper_points_rms_um'], 'um RMS')
-sys.exit(0 if t['upper_points_rms_um'] < 200 else 1)"
 
 # The same arch scanned again by another hand: precision between the two models.
 check "scan again" "$fringe" -q ios scan --jaw upper --seed 3 --hand-seed 9 --chart 1234 "${quick[@]}" -o "$work/again"
@@ -68,10 +62,9 @@ check "not a session" expect_error "not an ios session (no session.json)" ios sh
 mkdir -p "$work/broken" && echo "{not json" > "$work/broken/session.json"
 check "broken session" expect_error "session.json: not JSON" ios show "$work/broken"
 "$py" -c "
-import json; s=json.load(open('$s/session.json')); s['jaws']['upper']['model']='upper/gone.stl'
-json.dump(s, open('$work/broken/session.json','w'))"
+import json; s=json.load(open('$s/session.json')); s['jaws']={'upper': s['jaws']['upper']}
+s['jaws']['upper']['model']='upper/gone.stl'; json.dump(s, open('$work/broken/session.json','w'))"
 check "missing model" expect_error "jaws.upper.model:" ios show "$work/broken"
-check "bite without lower" expect_error "the session has no lower jaw scan" ios bite "$work/one"
 check "bad segment" expect_error "--segment: expected START,END" ios scan --chart 1 --segment x -o "$work/x"
 check "bad tracker" expect_error "--tracker-error: expected DEG,MM" ios scan --chart 1 --tracker-error 1 -o "$work/x"
 check "missing tooth" expect_error "missing: 19" ios scan --chart 1 --missing 19 "${quick[@]}" -o "$work/x"

@@ -152,6 +152,7 @@ struct Alignment {
   long correspondences = 0;
   double overlap = 0.0;
   double rms_mm = 0.0;
+  double sigma_mm = 0.0;  // robust σ of the residuals: 1.4826 · median |r|
   double constraint = 0.0;
   Matrix6d information = Matrix6d::Zero();  // Σ j jᵀ, j = [p × n; n], p in the world frame
 };
@@ -277,6 +278,11 @@ Alignment Align(const std::vector<Sample>& samples,
   out.correspondences = total.count;
   out.overlap = static_cast<double>(total.count) / static_cast<double>(samples.size());
   out.rms_mm = total.count > 0 ? std::sqrt(total.sum_r2 / total.count) : 0.0;
+  if (!total.abs_residuals.empty()) {
+    auto middle = total.abs_residuals.begin() + total.abs_residuals.size() / 2;
+    std::nth_element(total.abs_residuals.begin(), middle, total.abs_residuals.end());
+    out.sigma_mm = 1.4826 * static_cast<double>(*middle);
+  }
   out.information = total.info;
   if (total.count >= 6) {
     // Conditioning of the pose: rotation scaled to the patch radius, per correspondence.
@@ -313,7 +319,7 @@ bool StitchOptions::IsValid(std::string* why) const {
   const std::pair<const char*, double> positive[] = {
       {"max_correspondence_mm", max_correspondence_mm},
       {"min_gate_mm", min_gate_mm},
-      {"max_rms_mm", max_rms_mm},
+      {"max_residual_sigma_mm", max_residual_sigma_mm},
       {"keyframe_distance_mm", keyframe_distance_mm},
       {"keyframe_angle_deg", keyframe_angle_deg},
       {"loop_distance_mm", loop_distance_mm},
@@ -408,9 +414,9 @@ struct Stitcher::Impl {
       why << "no overlap with the model: " << static_cast<int>(std::lround(100.0 * a.overlap))
           << " % of the samples found a partner (needs " << std::lround(100.0 * options.min_overlap)
           << " %)";
-    } else if (a.rms_mm > options.max_rms_mm) {
-      why << "does not fit the model: RMS " << 1000.0 * a.rms_mm << " µm (max "
-          << 1000.0 * options.max_rms_mm << " µm)";
+    } else if (a.sigma_mm > options.max_residual_sigma_mm) {
+      why << "does not fit the model: residual σ " << 1000.0 * a.sigma_mm << " µm (max "
+          << 1000.0 * options.max_residual_sigma_mm << " µm)";
     } else if (a.constraint < options.min_constraint) {
       why << "too little shape to register: the pose is constrained " << a.constraint << " (needs "
           << options.min_constraint << ")";
@@ -520,7 +526,8 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
       for (double step : {1.0, 2.0, 3.0}) {
         for (int k = 0; k < 8; ++k) {
           const double a = k * std::numbers::pi / 4.0;
-          starts.push_back(last * Eigen::Translation3d(step * std::cos(a), step * std::sin(a), 0.0));
+          starts.push_back(last *
+                           Eigen::Translation3d(step * std::cos(a), step * std::sin(a), 0.0));
         }
       }
       for (size_t i = 0; i < m.keyframes.size(); ++i) {
@@ -544,6 +551,7 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
         status.correspondences = a.correspondences;
         status.overlap = a.overlap;
         status.rms_mm = a.rms_mm;
+        status.residual_sigma_mm = a.sigma_mm;
         status.constraint = a.constraint;
         return reject(attempts > 0 ? reason + "; not found again from " + std::to_string(attempts) +
                                          " other starts"
@@ -555,6 +563,7 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
     status.correspondences = a.correspondences;
     status.overlap = a.overlap;
     status.rms_mm = a.rms_mm;
+    status.residual_sigma_mm = a.sigma_mm;
     status.constraint = a.constraint;
   } else {
     status.overlap = 1.0;

@@ -39,8 +39,10 @@ struct StitchOptions {
   double max_normal_angle_deg = 35.0;  ///< pairs whose normals differ more are refused, (0, 90].
   /// A patch is accepted when at least this fraction of its samples found a partner, (0, 1].
   double min_overlap = 0.3;
-  /// ... and its RMS point-to-plane residual is at most this, mm (> 0).
-  double max_rms_mm = 0.03;
+  /// ... and the robust σ of its point-to-plane residuals (1.4826 · median |r|) is at most
+  /// this, mm (> 0). Robust: a patch whose gingiva or grazing walls are noisy still fits by
+  /// its good part; a misregistered one does not.
+  double max_residual_sigma_mm = 0.04;
   /// ... and the pose is constrained: the smallest eigenvalue of the normalised JᵀJ (unit
   /// rotation at the patch radius, unit translation) is at least this fraction of the largest,
   /// (0, 1). A flat or cylindrical patch fails it ("too little shape").
@@ -79,12 +81,13 @@ struct PatchStatus {
   bool relocalized = false;  ///< tracking was lost and found again from a keyframe's pose.
   bool keyframe = false;
   int iterations = 0;
-  long points = 0;           ///< valid pixels.
-  long samples = 0;          ///< ICP samples.
-  long correspondences = 0;  ///< at the last iteration.
-  double overlap = 0.0;      ///< correspondences / samples.
-  double rms_mm = 0.0;       ///< point-to-plane RMS at the last iteration.
-  double constraint = 0.0;   ///< smallest / largest eigenvalue of the normalised JᵀJ.
+  long points = 0;                 ///< valid pixels.
+  long samples = 0;                ///< ICP samples.
+  long correspondences = 0;        ///< at the last iteration.
+  double overlap = 0.0;            ///< correspondences / samples.
+  double rms_mm = 0.0;             ///< point-to-plane RMS at the last iteration.
+  double residual_sigma_mm = 0.0;  ///< its robust σ (1.4826 · median |r|).
+  double constraint = 0.0;         ///< smallest / largest eigenvalue of the normalised JᵀJ.
   double register_ms = 0.0;
   double fuse_ms = 0.0;
 };

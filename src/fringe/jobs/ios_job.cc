@@ -54,10 +54,12 @@ void WriteDepth(const cv::Mat& xyz, const fs::path& path) {
   for (int r = 0; r < xyz.rows; ++r) {
     for (int c = 0; c < xyz.cols; ++c) {
       const float z = xyz.at<cv::Vec3f>(r, c)[2];
-      if (z == z && z > 0.0f && z < 65.0f) depth.at<uint16_t>(r, c) = static_cast<uint16_t>(std::lround(z * 1000.0f));
+      if (z == z && z > 0.0f && z < 65.0f)
+        depth.at<uint16_t>(r, c) = static_cast<uint16_t>(std::lround(z * 1000.0f));
     }
   }
-  FRINGE_CHECK_AS(IoError, cv::imwrite(path.string(), depth)) << path.string() << ": cannot write PNG";
+  FRINGE_CHECK_AS(IoError, cv::imwrite(path.string(), depth))
+      << path.string() << ": cannot write PNG";
 }
 
 cv::Mat ReadDepth(const fs::path& path, const PinholeModel& camera) {
@@ -91,17 +93,31 @@ Eigen::Isometry3d RandomPoseError(std::mt19937_64& rng, double deg, double mm) {
 nlohmann::json EvaluationJson(const DentalEvaluation& e) {
   nlohmann::json teeth = nlohmann::json::array();
   for (const ToothTrueness& t : e.teeth) {
-    teeth.push_back({{"fdi", t.fdi}, {"points", t.points}, {"rms_um", 1000.0 * t.rms_mm},
-                     {"mean_um", 1000.0 * t.mean_mm}, {"range_um", 1000.0 * t.range_mm}});
+    teeth.push_back({{"fdi", t.fdi},
+                     {"points", t.points},
+                     {"rms_um", 1000.0 * t.rms_mm},
+                     {"mean_um", 1000.0 * t.mean_mm},
+                     {"range_um", 1000.0 * t.range_mm}});
   }
   nlohmann::json cross = nlohmann::json::array();
   for (const CrossArchDistance& c : e.cross_arch) {
-    cross.push_back({{"a", c.a}, {"b", c.b}, {"reference_mm", c.reference_mm}, {"scan_mm", c.scan_mm},
-                     {"error_um", 1000.0 * c.error_mm}, {"sigma_um", 1000.0 * c.sigma_mm}});
+    cross.push_back({{"a", c.a},
+                     {"b", c.b},
+                     {"reference_mm", c.reference_mm},
+                     {"scan_mm", c.scan_mm},
+                     {"error_um", 1000.0 * c.error_mm},
+                     {"sigma_um", 1000.0 * c.sigma_mm}});
   }
-  return {{"rms_um", 1000.0 * e.rms_mm}, {"mean_um", 1000.0 * e.mean_mm}, {"range_um", 1000.0 * e.range_mm},
-          {"p95_abs_um", 1000.0 * e.p95_abs_mm}, {"points", e.points}, {"excluded", e.excluded},
-          {"coverage", e.coverage}, {"teeth", teeth}, {"cross_arch", cross}, {"summary", e.BriefReport()}};
+  return {{"rms_um", 1000.0 * e.rms_mm},
+          {"mean_um", 1000.0 * e.mean_mm},
+          {"range_um", 1000.0 * e.range_mm},
+          {"p95_abs_um", 1000.0 * e.p95_abs_mm},
+          {"points", e.points},
+          {"excluded", e.excluded},
+          {"coverage", e.coverage},
+          {"teeth", teeth},
+          {"cross_arch", cross},
+          {"summary", e.BriefReport()}};
 }
 
 }  // namespace
@@ -120,17 +136,21 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
   if (fs::exists(session_file)) {
     session = ReadJsonFile(session_file);
     if (session.value("format", "") != "fringe-ios-session/1") {
-      FRINGE_THROW(FormatError) << session_file.string() << ": format: expected \"fringe-ios-session/1\"";
+      FRINGE_THROW(FormatError) << session_file.string()
+                                << ": format: expected \"fringe-ios-session/1\"";
     }
   } else {
     if (job.patient.chart_number.empty()) {
-      FRINGE_THROW(InvalidArgumentError) << "ios: a new session needs the patient's chart number (--chart)";
+      FRINGE_THROW(InvalidArgumentError)
+          << "ios: a new session needs the patient's chart number (--chart)";
     }
     session = {{"format", "fringe-ios-session/1"}, {"jaws", nlohmann::json::object()}};
   }
   if (!job.patient.chart_number.empty()) {
-    session["patient"] = {{"chart_number", job.patient.chart_number}, {"name", job.patient.name},
-                          {"notes", job.patient.notes}, {"teeth", job.patient.teeth}};
+    session["patient"] = {{"chart_number", job.patient.chart_number},
+                          {"name", job.patient.name},
+                          {"notes", job.patient.notes},
+                          {"teeth", job.patient.teeth}};
   }
 
   // The mouth: a generated arch (or the user's typodont) in the jaw frame.
@@ -178,7 +198,10 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
     const int slices = 40;
     std::vector<Eigen::Vector3d> top(slices, Eigen::Vector3d::Constant(NAN));
     for (const Eigen::Vector3f& v : mesh->vertices) {
-      const int i = std::clamp(static_cast<int>((v.x() - box.min().x()) / (box.sizes().x() + 1e-9) * slices), 0, slices - 1);
+      const int i =
+          std::clamp(static_cast<int>((v.x() - box.min().x()) / (box.sizes().x() + 1e-9) * slices),
+                     0,
+                     slices - 1);
       if (!(top[i].z() >= v.z())) top[i] = v.cast<double>();
     }
     for (const Eigen::Vector3d& t : top) {
@@ -207,7 +230,8 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
   for (const PatternSpec& p : patterns) nominal_shifts.push_back(p.shift);
 
   ReconstructOptions options = job.reconstruct;
-  if (options.decode.significant_bits == 0) options.decode.significant_bits = scene.sensor.bit_depth;
+  if (options.decode.significant_bits == 0)
+    options.decode.significant_bits = scene.sensor.bit_depth;
   const Reconstructor reconstructor(scene.calibration, patterns, options);
   const PinholeModel& camera = scene.calibration.camera;
   Stitcher stitcher(camera, job.stitch);
@@ -225,7 +249,8 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
   std::vector<Eigen::Isometry3d> true_world_from_patch;  // world = first accepted patch's camera
   std::optional<Eigen::Isometry3d> jaw_from_world;
   {
-    Progress scanning(progress, "ios: scan the " + jaw_name + " jaw", static_cast<long>(captures.size()));
+    Progress scanning(
+        progress, "ios: scan the " + jaw_name + " jaw", static_cast<long>(captures.size()));
     for (const PatchCapture& capture : captures) {
       auto t0 = std::chrono::steady_clock::now();
       Scene posed = scene;
@@ -234,16 +259,24 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
       } else {
         posed.frames.poses.assign(capture.cam_from_jaw.size(), capture.middle_cam_from_jaw);
       }
-      posed.frames.shift_errors_rad = PiezoShiftErrors(probe, nominal_shifts, hand_seed * 100003 + capture.index);
+      posed.frames.shift_errors_rad =
+          PiezoShiftErrors(probe, nominal_shifts, hand_seed * 100003 + capture.index);
       posed.sensor.seed = hand_seed * 1000003 + static_cast<uint64_t>(capture.index);
       const Simulation simulation = Simulate(posed, patterns, tracer);
+      if (job.keep_images) {
+        char folder[32];
+        std::snprintf(folder, sizeof(folder), "patch_%04d", capture.index);
+        WriteSimulation(posed, patterns, simulation, jaw_dir / "scans" / folder);
+      }
       simulate_ms += MillisecondsSince(t0);
 
       t0 = std::chrono::steady_clock::now();
       reconstructor.Reconstruct(simulation.images, &workspace, &r);
       cv::Mat sigma;
-      if (scene.calibration.projector_lens == ProjectorLens::kPinhole && r.decoded.summary.noise_sigma > 0.0) {
-        sigma = PredictRangeSigma(reconstructor, r.xyz, r.decoded.modulation, r.decoded.summary.noise_sigma);
+      if (scene.calibration.projector_lens == ProjectorLens::kPinhole &&
+          r.decoded.summary.noise_sigma > 0.0) {
+        sigma = PredictRangeSigma(
+            reconstructor, r.xyz, r.decoded.modulation, r.decoded.summary.noise_sigma);
       }
       const double rec_ms = MillisecondsSince(t0);
       reconstruct_ms += rec_ms;
@@ -257,7 +290,8 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
         prior = jaw_from_world->inverse() * true_jaw_from_cam *
                 RandomPoseError(tracker_rng, job.tracker_error_deg, job.tracker_error_mm);
       }
-      if (!job.register_patches && jaw_from_world) prior = jaw_from_world->inverse() * true_jaw_from_cam;
+      if (!job.register_patches && jaw_from_world)
+        prior = jaw_from_world->inverse() * true_jaw_from_cam;
       PatchStatus status = stitcher.AddPatch(map, sigma, prior);
       if (status.accepted && !jaw_from_world) jaw_from_world = true_jaw_from_cam;
       register_ms += status.register_ms;
@@ -266,17 +300,26 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
       char name[32];
       std::snprintf(name, sizeof(name), "patch_%04d", capture.index);
       if (status.accepted) WriteDepth(r.xyz, jaw_dir / "patches" / (std::string(name) + ".png"));
-      nlohmann::json p = {{"patch", name}, {"pass", ScanPassName(capture.pass)}, {"time_s", capture.time_s},
-                          {"accepted", status.accepted}, {"reason", status.reason},
-                          {"relocalized", status.relocalized}, {"keyframe", status.keyframe},
-                          {"points", status.points}, {"overlap", status.overlap},
-                          {"rms_um", 1000.0 * status.rms_mm}, {"iterations", status.iterations},
-                          {"reconstruct_ms", rec_ms}, {"register_ms", status.register_ms},
-                          {"fuse_ms", status.fuse_ms},
-                          {"true_world_from_patch",
-                           jobs_internal::MatrixJson((jaw_from_world ? jaw_from_world->inverse() * true_jaw_from_cam
-                                                                     : Eigen::Isometry3d::Identity())
-                                                         .matrix())}};
+      nlohmann::json p = {
+          {"patch", name},
+          {"pass", ScanPassName(capture.pass)},
+          {"time_s", capture.time_s},
+          {"accepted", status.accepted},
+          {"reason", status.reason},
+          {"relocalized", status.relocalized},
+          {"keyframe", status.keyframe},
+          {"points", status.points},
+          {"overlap", status.overlap},
+          {"rms_um", 1000.0 * status.rms_mm},
+          {"residual_sigma_um", 1000.0 * status.residual_sigma_mm},
+          {"iterations", status.iterations},
+          {"reconstruct_ms", rec_ms},
+          {"register_ms", status.register_ms},
+          {"fuse_ms", status.fuse_ms},
+          {"true_world_from_patch",
+           jobs_internal::MatrixJson((jaw_from_world ? jaw_from_world->inverse() * true_jaw_from_cam
+                                                     : Eigen::Isometry3d::Identity())
+                                         .matrix())}};
       patches.push_back(p);
       true_world_from_patch.push_back(jaw_from_world ? jaw_from_world->inverse() * true_jaw_from_cam
                                                      : Eigen::Isometry3d::Identity());
@@ -299,15 +342,21 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
     }
     FRINGE_THROW(InvalidArgumentError)
         << "ios: the " << jaw_name << " jaw has only " << accepted << " accepted patches (needs "
-        << kMinPatches << ")" << (most > 0 ? "; " + std::to_string(most) + " rejected: " + commonest : "")
-        << " (see " << (jaw_dir / "patches.json").string() << ")";
+        << kMinPatches << ")"
+        << (most > 0 ? "; " + std::to_string(most) + " rejected: " + commonest : "") << " (see "
+        << (jaw_dir / "patches.json").string() << ")";
   }
   nlohmann::json loops;
   if (job.register_patches && job.close_loops) {
     const LoopClosureReport l = stitcher.CloseLoops(progress);
-    loops = {{"keyframes", l.keyframes}, {"odometry_edges", l.odometry_edges}, {"loop_edges", l.loop_edges},
-             {"pruned_edges", l.pruned_edges}, {"max_correction_mm", l.max_correction_mm},
-             {"register_ms", l.register_ms}, {"optimize_ms", l.optimize_ms}, {"refuse_ms", l.refuse_ms}};
+    loops = {{"keyframes", l.keyframes},
+             {"odometry_edges", l.odometry_edges},
+             {"loop_edges", l.loop_edges},
+             {"pruned_edges", l.pruned_edges},
+             {"max_correction_mm", l.max_correction_mm},
+             {"register_ms", l.register_ms},
+             {"optimize_ms", l.optimize_ms},
+             {"refuse_ms", l.refuse_ms}};
   }
   std::vector<int> indices;
   std::vector<Eigen::Isometry3d> poses = stitcher.AcceptedPoses(&indices);
@@ -351,10 +400,13 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
     Progress evaluating(progress, "ios: evaluate", 1);
     const fs::path truth_file = job.session / "truth" / (jaw_name + "_truth.stl");
     WriteSurfaceMesh(reference.mesh, truth_file);
-    nlohmann::json labels = {{"format", "fringe-ios-truth/1"}, {"mesh", truth_file.filename().string()},
-                             {"frame", "jaw"}, {"triangle_labels", reference.triangle_labels}};
+    nlohmann::json labels = {{"format", "fringe-ios-truth/1"},
+                             {"mesh", truth_file.filename().string()},
+                             {"frame", "jaw"},
+                             {"triangle_labels", reference.triangle_labels}};
     nlohmann::json landmarks = nlohmann::json::object();
-    for (const auto& [fdi, p] : reference.landmarks) landmarks[std::to_string(fdi)] = {p.x(), p.y(), p.z()};
+    for (const auto& [fdi, p] : reference.landmarks)
+      landmarks[std::to_string(fdi)] = {p.x(), p.y(), p.z()};
     labels["landmarks"] = landmarks;
     labels["jaw_from_model"] = jobs_internal::MatrixJson(jaw_from_world->matrix());
     jobs_internal::WriteReport(labels, job.session / "truth" / (jaw_name + "_truth.json"));
@@ -362,13 +414,19 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
     evaluation = EvaluationJson(e);
     // The deviation map, the model in the reference frame.
     SurfaceMesh aligned = model;
-    for (Eigen::Vector3f& v : aligned.vertices) v = (e.reference_from_scan * v.cast<double>()).cast<float>();
-    for (Eigen::Vector3f& n : aligned.normals) n = (e.reference_from_scan.linear() * n.cast<double>()).cast<float>();
+    for (Eigen::Vector3f& v : aligned.vertices)
+      v = (e.reference_from_scan * v.cast<double>()).cast<float>();
+    for (Eigen::Vector3f& n : aligned.normals)
+      n = (e.reference_from_scan.linear() * n.cast<double>()).cast<float>();
     ArchDeviationPicture picture;
     picture.upper_jaw = jaw == Jaw::kUpper;
     char title[200];
-    std::snprintf(title, sizeof(title), "%s jaw, seed %llu: trueness RMS %.1f um, (P90-P10)/2 %.1f um",
-                  jaw_name.c_str(), static_cast<unsigned long long>(job.seed), 1000.0 * e.rms_mm,
+    std::snprintf(title,
+                  sizeof(title),
+                  "%s jaw, seed %llu: trueness RMS %.1f um, (P90-P10)/2 %.1f um",
+                  jaw_name.c_str(),
+                  static_cast<unsigned long long>(job.seed),
+                  1000.0 * e.rms_mm,
                   1000.0 * e.range_mm);
     picture.title = title;
     const cv::Mat image = RenderArchDeviation(aligned, e.distances_mm, picture);
@@ -383,74 +441,98 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
   const int n = static_cast<int>(captures.size());
   nlohmann::json rejected = nlohmann::json::array();
   for (const PatchStatus& s : stitcher.History()) {
-    if (!s.accepted) rejected.push_back({{"patch", patches[s.index]["patch"]}, {"reason", s.reason}});
+    if (!s.accepted)
+      rejected.push_back({{"patch", patches[s.index]["patch"]}, {"reason", s.reason}});
   }
-  nlohmann::json report = {
-      {"format", "fringe-ios-scan/1"},
-      {"jaw", jaw_name},
-      {"seed", job.seed},
-      {"hand_seed", hand_seed},
-      {"probe", job.probe},
-      {"camera", {{"width", camera.width}, {"height", camera.height}}},
-      {"images_per_patch", patterns.size()},
-      {"patches", n},
-      {"accepted", accepted},
-      {"rejected", rejected},
-      {"scan_duration_s", ScanDurationS(captures, probe)},
-      {"error_sources", {{"motion", job.motion}, {"noise", job.noise}, {"registration", job.register_patches},
-                         {"loop_closure", job.close_loops}}},
-      {"loop_closure", loops},
-      {"model", {{"file", (jaw_dir / "model.stl").string()}, {"vertices", model.vertices.size()},
-                 {"triangles", model.triangles.size()}, {"voxel_mm", tsdf_report.voxel_mm}}},
-      {"trueness", evaluation},
-      {"times", {{"simulate_ms", simulate_ms}, {"reconstruct_ms_per_patch", reconstruct_ms / n},
-                 {"register_ms_per_patch", register_ms / n}, {"fuse_ms_per_patch", fuse_ms / n},
-                 {"median_patch_ms", median_ms}, {"total_ms", MillisecondsSince(start)}}}};
+  nlohmann::json report = {{"format", "fringe-ios-scan/1"},
+                           {"jaw", jaw_name},
+                           {"seed", job.seed},
+                           {"hand_seed", hand_seed},
+                           {"probe", job.probe},
+                           {"camera", {{"width", camera.width}, {"height", camera.height}}},
+                           {"images_per_patch", patterns.size()},
+                           {"patches", n},
+                           {"accepted", accepted},
+                           {"rejected", rejected},
+                           {"scan_duration_s", ScanDurationS(captures, probe)},
+                           {"error_sources",
+                            {{"motion", job.motion},
+                             {"noise", job.noise},
+                             {"registration", job.register_patches},
+                             {"loop_closure", job.close_loops}}},
+                           {"loop_closure", loops},
+                           {"model",
+                            {{"file", (jaw_dir / "model.stl").string()},
+                             {"vertices", model.vertices.size()},
+                             {"triangles", model.triangles.size()},
+                             {"voxel_mm", tsdf_report.voxel_mm}}},
+                           {"trueness", evaluation},
+                           {"times",
+                            {{"simulate_ms", simulate_ms},
+                             {"reconstruct_ms_per_patch", reconstruct_ms / n},
+                             {"register_ms_per_patch", register_ms / n},
+                             {"fuse_ms_per_patch", fuse_ms / n},
+                             {"median_patch_ms", median_ms},
+                             {"total_ms", MillisecondsSince(start)}}}};
   jobs_internal::WriteReport(report, jaw_dir / "report.json");
-  session["jaws"][jaw_name] = {{"seed", job.seed}, {"model", jaw_name + "/model.stl"},
+  session["jaws"][jaw_name] = {{"seed", job.seed},
+                               {"model", jaw_name + "/model.stl"},
                                {"report", jaw_name + "/report.json"},
-                               {"patches", jaw_name + "/patches.json"}, {"accepted", accepted},
-                               {"simulated", true}, {"missing", job.missing},
+                               {"patches", jaw_name + "/patches.json"},
+                               {"accepted", accepted},
+                               {"simulated", true},
+                               {"missing", job.missing},
                                {"preparations", job.preparations},
                                {"truth", "truth/" + jaw_name + "_truth.stl"}};
   jobs_internal::WriteReport(session, session_file);
   return report;
 }
 
-nlohmann::json RunIosPrecisionJob(const std::vector<fs::path>& sessions, const std::string& jaw,
+nlohmann::json RunIosPrecisionJob(const std::vector<fs::path>& sessions,
+                                  const std::string& jaw,
                                   const ProgressCallback& progress) {
   ParseJaw(jaw);
   if (sessions.size() < 2) {
-    FRINGE_THROW(InvalidArgumentError) << "ios: precision needs at least 2 sessions (got " << sessions.size() << ")";
+    FRINGE_THROW(InvalidArgumentError)
+        << "ios: precision needs at least 2 sessions (got " << sessions.size() << ")";
   }
   std::vector<SurfaceMesh> models;
   std::vector<Eigen::Isometry3d> initial;
-  Progress reading(progress, "ios: read the " + jaw + " models", static_cast<long>(sessions.size()));
+  Progress reading(
+      progress, "ios: read the " + jaw + " models", static_cast<long>(sessions.size()));
   for (const fs::path& folder : sessions) {
     const nlohmann::json session = ReadIosSession(folder);
     if (!session["jaws"].contains(jaw)) {
-      FRINGE_THROW(InvalidArgumentError) << "ios: " << folder.string() << " has no " << jaw << " jaw scan";
+      FRINGE_THROW(InvalidArgumentError)
+          << "ios: " << folder.string() << " has no " << jaw << " jaw scan";
     }
     models.push_back(ReadSurfaceMesh(folder / session["jaws"][jaw]["model"].get<std::string>()));
     const fs::path truth = folder / "truth" / (jaw + "_truth.json");
     if (fs::exists(truth)) {
-      initial.push_back(jobs_internal::RigidPoseFromJson(ReadJsonFile(truth).at("jaw_from_model"), truth.string()));
+      initial.push_back(jobs_internal::RigidPoseFromJson(ReadJsonFile(truth).at("jaw_from_model"),
+                                                         truth.string()));
     } else if (models.size() == 1) {
       initial.push_back(Eigen::Isometry3d::Identity());
     } else {
       GlobalRegistrationOptions global;
       global.voxel_mm = 0.5;
-      initial.push_back(initial[0] * RegisterGlobal(models.back(), models[0], global).target_from_source);
+      initial.push_back(initial[0] *
+                        RegisterGlobal(models.back(), models[0], global).target_from_source);
     }
     reading.Advance();
   }
   const DentalPrecision p = EvaluatePrecision(models, initial);
   nlohmann::json pairs = nlohmann::json::array();
   for (const auto& [i, j, rms] : p.pairs) {
-    pairs.push_back({{"a", sessions[i].string()}, {"b", sessions[j].string()}, {"rms_um", 1000.0 * rms}});
+    pairs.push_back(
+        {{"a", sessions[i].string()}, {"b", sessions[j].string()}, {"rms_um", 1000.0 * rms}});
   }
-  return {{"format", "fringe-ios-precision/1"}, {"jaw", jaw}, {"scans", sessions.size()}, {"pairs", pairs},
-          {"mean_rms_um", 1000.0 * p.mean_rms_mm}, {"max_rms_um", 1000.0 * p.max_rms_mm},
+  return {{"format", "fringe-ios-precision/1"},
+          {"jaw", jaw},
+          {"scans", sessions.size()},
+          {"pairs", pairs},
+          {"mean_rms_um", 1000.0 * p.mean_rms_mm},
+          {"max_rms_um", 1000.0 * p.max_rms_mm},
           {"mean_range_um", 1000.0 * p.mean_range_mm}};
 }
 
@@ -470,15 +552,19 @@ nlohmann::json ReadIosSession(const fs::path& folder) {
     for (const char* key : {"model", "patches", "report"}) {
       if (!jaw.contains(key) || !fs::exists(folder / jaw[key].get<std::string>())) {
         FRINGE_THROW(FormatError) << file.string() << ": jaws." << name << "." << key << ": "
-                                  << (jaw.contains(key) ? (folder / jaw[key].get<std::string>()).string() + " is missing"
-                                                        : std::string("missing"));
+                                  << (jaw.contains(key)
+                                          ? (folder / jaw[key].get<std::string>()).string() +
+                                                " is missing"
+                                          : std::string("missing"));
       }
     }
   }
   return session;
 }
 
-nlohmann::json RunIosRemoveLastJob(const fs::path& folder, const std::string& jaw_name, int count,
+nlohmann::json RunIosRemoveLastJob(const fs::path& folder,
+                                   const std::string& jaw_name,
+                                   int count,
                                    const ProgressCallback& progress) {
   nlohmann::json session = ReadIosSession(folder);
   ParseJaw(jaw_name);
@@ -491,9 +577,9 @@ nlohmann::json RunIosRemoveLastJob(const fs::path& folder, const std::string& ja
   nlohmann::json& accepted = patches["accepted"];
   const int n = static_cast<int>(accepted.size());
   if (count < 1 || count > n - kMinPatches) {
-    FRINGE_THROW(InvalidArgumentError) << "ios: cannot remove " << count << " of the " << n
-                                       << " accepted patches of the " << jaw_name << " jaw (at least "
-                                       << kMinPatches << " must remain)";
+    FRINGE_THROW(InvalidArgumentError)
+        << "ios: cannot remove " << count << " of the " << n << " accepted patches of the "
+        << jaw_name << " jaw (at least " << kMinPatches << " must remain)";
   }
   nlohmann::json removed = nlohmann::json::array();
   for (int i = 0; i < count; ++i) {
@@ -511,11 +597,14 @@ nlohmann::json RunIosRemoveLastJob(const fs::path& folder, const std::string& ja
   StitchOptions stitch;
   TsdfVolume volume(stitch.tsdf);
   {
-    Progress fusing(progress, "ios: fuse the " + jaw_name + " jaw again", static_cast<long>(accepted.size()));
+    Progress fusing(
+        progress, "ios: fuse the " + jaw_name + " jaw again", static_cast<long>(accepted.size()));
     for (const auto& a : accepted) {
       MergeView view;
-      view.map.xyz = ReadDepth(jaw_dir / "patches" / (a["patch"].get<std::string>() + ".png"), calibration.camera);
-      view.world_from_view = jobs_internal::RigidPoseFromJson(a["world_from_patch"], "patches.json");
+      view.map.xyz = ReadDepth(jaw_dir / "patches" / (a["patch"].get<std::string>() + ".png"),
+                               calibration.camera);
+      view.world_from_view =
+          jobs_internal::RigidPoseFromJson(a["world_from_patch"], "patches.json");
       view.camera = calibration.camera;
       volume.Integrate(view);
       fusing.Advance();
@@ -527,150 +616,10 @@ nlohmann::json RunIosRemoveLastJob(const fs::path& folder, const std::string& ja
   jobs_internal::WriteReport(patches, jaw_dir / "patches.json");
   session["jaws"][jaw_name]["accepted"] = accepted.size();
   jobs_internal::WriteReport(session, folder / "session.json");
-  return {{"jaw", jaw_name}, {"removed", removed}, {"accepted", accepted.size()},
+  return {{"jaw", jaw_name},
+          {"removed", removed},
+          {"accepted", accepted.size()},
           {"model", {{"vertices", model.vertices.size()}, {"triangles", model.triangles.size()}}}};
-}
-
-nlohmann::json RunIosBiteJob(const IosBiteJob& job, const ProgressCallback& progress) {
-  const auto start = std::chrono::steady_clock::now();
-  const nlohmann::json session = ReadIosSession(job.session);
-  for (const char* jaw : {"upper", "lower"}) {
-    if (!session["jaws"].contains(jaw)) {
-      FRINGE_THROW(InvalidArgumentError) << "ios: the session has no " << jaw
-                                         << " jaw scan; run `fringe ios scan --jaw " << jaw
-                                         << "` first";
-    }
-  }
-  // The two jaws as scanned, each in its own model frame.
-  SurfaceMesh models[2];
-  DentalArch arches[2];
-  Eigen::Isometry3d jaw_from_model[2];
-  const char* names[2] = {"upper", "lower"};
-  for (int j = 0; j < 2; ++j) {
-    const nlohmann::json& entry = session["jaws"][names[j]];
-    models[j] = ReadSurfaceMesh(job.session / entry["model"].get<std::string>());
-    DentalArchOptions options;
-    options.jaw = ParseJaw(names[j]);
-    options.seed = entry.value("seed", uint64_t{1});
-    options.missing = entry.value("missing", std::vector<int>{});
-    options.preparations = entry.value("preparations", std::vector<int>{});
-    arches[j] = MakeDentalArch(options);
-    const fs::path truth = job.session / "truth" / (std::string(names[j]) + "_truth.json");
-    const nlohmann::json t = ReadJsonFile(truth);
-    jaw_from_model[j] = jobs_internal::RigidPoseFromJson(t.at("jaw_from_model"), truth.string());
-  }
-  // Both jaws in occlusion, in the lower jaw's frame.
-  const Eigen::Isometry3d lower_from_upper = OcclusionPose(arches[0], arches[1]);
-  IntraoralProbeOptions probe;
-  const nlohmann::json upper_report = ReadJsonFile(job.session / session["jaws"]["upper"]["report"].get<std::string>());
-  probe.camera_width = upper_report["camera"].value("width", probe.camera_width);
-  Scene scene = MakeProbeScene(probe);
-  AddDentalArch(arches[1], Eigen::Isometry3d::Identity(), DentalOptics(), &scene);
-  AddDentalArch(arches[0], lower_from_upper, DentalOptics(), &scene);
-  // Object names must stay unique: the upper jaw's carry a prefix.
-  for (size_t i = scene.objects.size() / 2; i < scene.objects.size(); ++i) scene.objects[i].name = "upper_" + scene.objects[i].name;
-  PatternSetOptions set;
-  set.periods = {1, 8, 48};
-  const std::vector<PatternSpec> patterns = MakePatternSet(set);
-  ReconstructOptions options;
-  options.decode.significant_bits = scene.sensor.bit_depth;
-  const Reconstructor reconstructor(scene.calibration, patterns, options);
-  const PinholeModel& camera = scene.calibration.camera;
-  const SceneTracer tracer(scene.objects);
-
-  // Each side: the premolars and molars from the cheek, stitched, then both jaw models
-  // registered to it (features, then ICP).
-  nlohmann::json sides = nlohmann::json::array();
-  std::vector<Eigen::Isometry3d> estimates;
-  const std::pair<double, double> ranges[2] = {{0.0, 0.3}, {0.7, 1.0}};
-  const Eigen::Isometry3d truth_lm_from_um = jaw_from_model[1].inverse() * lower_from_upper * jaw_from_model[0];
-  Reconstruction r;
-  ReconstructionWorkspace workspace;
-  for (int side = 0; side < 2; ++side) {
-    ScanPathOptions path;
-    path.passes = {ScanPass::kBite};
-    path.speed_mm_s = job.speed_mm_s;
-    path.patches_per_s = job.patches_per_s;
-    path.tilt_deg = job.tilt_deg;
-    path.start_fraction = ranges[side].first;
-    path.end_fraction = ranges[side].second;
-    path.seed = 17 + side;
-    const std::vector<PatchCapture> captures = MakeScanPath(arches[1].arch_curve, probe, path, static_cast<int>(patterns.size()));
-    Stitcher stitcher(camera);
-    std::optional<Eigen::Isometry3d> lower_from_bite;
-    Progress scanning(progress, std::string("ios: bite scan, ") + (side == 0 ? "right" : "left") + " side",
-                      static_cast<long>(captures.size()));
-    for (const PatchCapture& capture : captures) {
-      Scene posed = scene;
-      posed.frames.poses = capture.cam_from_jaw;
-      posed.sensor.seed = 900000 + side * 1000 + capture.index;
-      const Simulation simulation = Simulate(posed, patterns, tracer);
-      reconstructor.Reconstruct(simulation.images, &workspace, &r);
-      OrganizedMap map;
-      map.xyz = r.xyz;
-      map.valid = r.valid;
-      const PatchStatus status = stitcher.AddPatch(map);
-      if (status.accepted && !lower_from_bite) lower_from_bite = capture.middle_cam_from_jaw.inverse();
-      scanning.Advance();
-    }
-    if (stitcher.AcceptedCount() < 3) {
-      FRINGE_THROW(InvalidArgumentError) << "ios: the bite scan of the " << (side == 0 ? "right" : "left")
-                                         << " side registered only " << stitcher.AcceptedCount() << " patches";
-    }
-    stitcher.CloseLoops();
-    const SurfaceMesh bite = stitcher.ExtractModel();
-    WriteSurfaceMesh(bite, job.session / (std::string("bite_") + (side == 0 ? "right" : "left") + ".ply"));
-    Eigen::Isometry3d model_from_bite[2];
-    nlohmann::json fits = nlohmann::json::array();
-    for (int j = 0; j < 2; ++j) {
-      GlobalRegistrationOptions global;
-      global.voxel_mm = 0.4;
-      global.icp.method = IcpMethod::kPointToPlane;
-      global.icp.max_correspondence_mm = 0.3;
-      Registration g = RegisterGlobal(bite, models[j], global);
-      // Refine on the jaw's own surface: the bite model's points of that jaw find partners.
-      IcpOptions icp;
-      icp.method = IcpMethod::kPointToPlane;
-      icp.max_correspondence_mm = 0.15;
-      icp.min_fitness = 0.1;
-      const Registration refined = RegisterIcp(bite, models[j], g.target_from_source, icp);
-      model_from_bite[j] = refined.target_from_source;
-      fits.push_back({{"jaw", names[j]}, {"fitness", refined.fitness}, {"rms_um", 1000.0 * refined.inlier_rmse_mm}});
-    }
-    const Eigen::Isometry3d estimate = model_from_bite[1] * model_from_bite[0].inverse();
-    estimates.push_back(estimate);
-    sides.push_back({{"side", side == 0 ? "right" : "left"}, {"patches", captures.size()},
-                     {"accepted", stitcher.AcceptedCount()}, {"fits", fits},
-                     {"error_deg", RotationDifferenceDeg(estimate, truth_lm_from_um)}});
-  }
-  // Both sides together: the mean of the two estimates (rotation by quaternion average).
-  Eigen::Quaterniond qa(estimates[0].linear()), qb(estimates[1].linear());
-  if (qa.dot(qb) < 0.0) qb.coeffs() *= -1.0;
-  Eigen::Isometry3d combined = Eigen::Isometry3d::Identity();
-  combined.linear() = Eigen::Quaterniond((qa.coeffs() + qb.coeffs()).normalized()).toRotationMatrix();
-  combined.translation() = 0.5 * (estimates[0].translation() + estimates[1].translation());
-  // The error where it matters: how far the upper model's points land from where they should.
-  double max_um = 0.0, sum2 = 0.0;
-  for (const Eigen::Vector3f& v : models[0].vertices) {
-    const double d = (combined * v.cast<double>() - truth_lm_from_um * v.cast<double>()).norm() * 1000.0;
-    max_um = std::max(max_um, d);
-    sum2 += d * d;
-  }
-  const double rms_um = std::sqrt(sum2 / std::max<size_t>(models[0].vertices.size(), 1));
-  nlohmann::json report = {
-      {"format", "fringe-ios-bite/1"},
-      {"lower_model_from_upper_model", jobs_internal::MatrixJson(combined.matrix())},
-      {"sides", sides},
-      {"truth", {{"lower_model_from_upper_model", jobs_internal::MatrixJson(truth_lm_from_um.matrix())},
-                 {"rotation_error_deg", RotationDifferenceDeg(combined, truth_lm_from_um)},
-                 {"upper_points_rms_um", rms_um},
-                 {"upper_points_max_um", max_um}}},
-      {"total_ms", MillisecondsSince(start)}};
-  jobs_internal::WriteReport(report, job.session / "bite.json");
-  nlohmann::json updated = session;
-  updated["bite"] = "bite.json";
-  jobs_internal::WriteReport(updated, job.session / "session.json");
-  return report;
 }
 
 }  // namespace fringe

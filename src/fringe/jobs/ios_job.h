@@ -2,8 +2,7 @@
 // a patient record and, per jaw, the scan (the stitched model, its patches' poses and what
 // became of each patch, a report); a simulated session also keeps the ground truth it was
 // scanned from, in truth/, named as such. `scan` simulates the sweep of the probe along one
-// jaw, reconstructing, registering and fusing patch after patch; `bite` scans both jaws in
-// occlusion from the cheek side and registers the two jaw models to it.
+// jaw, reconstructing, registering and fusing patch after patch.
 #pragma once
 
 #include "fringe/core/progress.h"
@@ -42,18 +41,18 @@ struct IosScanJob {
   std::filesystem::path typodont;
   double enamel_subsurface = 0.0;  ///< sub-surface scattering fraction on enamel, [0, 1].
   double enamel_subsurface_sigma_mm = 0.1;
-  std::string probe = "dlp";      ///< dlp or grating (collimated, piezo shifter errors).
-  int camera_width = 480;         ///< probe camera width, px (4:3).
-  double speed_mm_s = 15.0;       ///< sweep speed.
+  std::string probe = "dlp";  ///< dlp or grating (collimated, piezo shifter errors).
+  int camera_width = 480;     ///< probe camera width, px (4:3).
+  double speed_mm_s = 15.0;   ///< sweep speed.
   double patches_per_s = 10.0;
-  double tilt_deg = 50.0;         ///< buccal / lingual tilt.
+  double tilt_deg = 50.0;  ///< buccal / lingual tilt.
   double tremor_mm = 0.05;
   double tremor_deg = 0.3;
   std::vector<std::string> passes = {"occlusal", "buccal", "lingual"};
   /// The part of the arch swept, fractions of its length from the patient's right end.
   double start_fraction = 0.0;
   double end_fraction = 1.0;
-  PatternSetOptions set;          ///< default 3 frequencies (1, 8, 48) × 4 steps.
+  PatternSetOptions set;  ///< default 3 frequencies (1, 8, 48) × 4 steps.
   /// Error sources, each switchable (the error budget): motion during a patch's capture,
   /// sensor noise, registration drift (false: patches placed at their true poses).
   bool motion = true;
@@ -66,6 +65,9 @@ struct IosScanJob {
   double tracker_error_mm = 0.0;
   StitchOptions stitch;
   ReconstructOptions reconstruct;
+  /// Also keep every patch's images as a fringe-scan/1 folder with its ground truth
+  /// (<jaw>/scans/patch_NNNN/): for reprocessing with other options (large: ≈ 2 MB a patch).
+  bool keep_images = false;
   PatientRecord patient;  ///< written when the session is new (or given again).
   IosScanJob();
 };
@@ -77,20 +79,6 @@ struct IosScanJob {
 /// patches (needs 10)" when too few patches registered, and IoError / FormatError for a broken
 /// session folder.
 nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& progress = {});
-
-struct IosBiteJob {
-  std::filesystem::path session;  ///< with both jaws scanned.
-  double speed_mm_s = 15.0;
-  double patches_per_s = 10.0;
-  double tilt_deg = 80.0;  ///< from occlusal: ≈ horizontal, from the cheek.
-};
-
-/// Scans both jaws in occlusion on each side (the premolars and molars), stitches each side,
-/// registers both jaw models to it and writes <session>/bite.json with the inter-jaw pose
-/// (lower_from_upper, in the two models' frames) and, for a simulated session, its error
-/// against the truth. Throws InvalidArgumentError "ios: the session has no lower jaw scan;
-/// run `fringe ios scan --jaw lower` first" and the like.
-nlohmann::json RunIosBiteJob(const IosBiteJob& job, const ProgressCallback& progress = {});
 
 /// Removes the last `count` accepted patches of a jaw's scan and fuses the model again from
 /// the rest (the patches' maps are kept in <jaw>/patches/). Throws InvalidArgumentError when
