@@ -364,6 +364,8 @@ struct Stitcher::Impl {
     bool keyframe = false;
     int anchor = -1;  // the stored keyframe it moves with in CloseLoops
     bool fused = false;
+    Eigen::Vector3d centroid = Eigen::Vector3d::Zero();       // of its points, camera frame
+    Eigen::Vector3d Seen() const { return pose * centroid; }  // what it looks at, world frame
   };
   std::vector<Stored> accepted;
   std::vector<int> keyframes;  // indices into `accepted`
@@ -387,17 +389,20 @@ struct Stitcher::Impl {
     return view;
   }
 
+  // The keyframes that look at what a patch at `pose` whose points' centroid is `centroid`
+  // (camera frame) looks at: nearest by the distance between the centroids seen (views from
+  // different sides of a tooth look at the same surface from far-apart centres), with view
+  // directions within 75°.
   std::vector<Target> TargetsNear(const Eigen::Isometry3d& pose,
-                                  int count,
-                                  int exclude = -1) const {
+                                  const Eigen::Vector3d& centroid,
+                                  int count) const {
     std::vector<std::pair<double, int>> ranked;
-    const Eigen::Vector3d c = pose.translation(), d = ViewDirection(pose);
+    const Eigen::Vector3d seen = pose * centroid, d = ViewDirection(pose);
     for (int k : keyframes) {
-      if (k == exclude) continue;
       const Stored& s = accepted[k];
       const double angle = AngleDeg(d, ViewDirection(s.pose));
       if (angle > 75.0) continue;
-      ranked.push_back({(s.pose.translation() - c).norm() + 0.05 * angle, k});
+      ranked.push_back({(s.Seen() - seen).norm() + 0.02 * angle, k});
     }
     std::sort(ranked.begin(), ranked.end());
     std::vector<Target> targets;
@@ -507,11 +512,14 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
   cv::Mat normals = MapNormals(xyz);
   const std::vector<Sample> samples = SamplesOf(xyz, normals, m.options.sample_step);
   status.samples = static_cast<long>(samples.size());
+  Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
+  for (const Sample& sample : samples) centroid += sample.point;
+  if (!samples.empty()) centroid /= static_cast<double>(samples.size());
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   if (!m.accepted.empty()) {
     status.predicted = prior ? *prior : m.Predict();
     Alignment a = Align(samples,
-                        m.TargetsNear(status.predicted, m.options.target_keyframes),
+                        m.TargetsNear(status.predicted, centroid, m.options.target_keyframes),
                         m.camera,
                         status.predicted,
                         m.options);
@@ -537,8 +545,11 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
           std::min<int>(m.options.relocalization_attempts, static_cast<int>(starts.size()));
       for (int i = 0; i < attempts && !ok; ++i) {
         const Eigen::Isometry3d& from = starts[i];
-        Alignment b = Align(
-            samples, m.TargetsNear(from, m.options.target_keyframes), m.camera, from, m.options);
+        Alignment b = Align(samples,
+                            m.TargetsNear(from, centroid, m.options.target_keyframes),
+                            m.camera,
+                            from,
+                            m.options);
         std::string why;
         if (m.Acceptable(b, &why)) {
           a = b;
@@ -578,6 +589,7 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
   stored.xyz = xyz;
   stored.sigma = sigma.empty() ? cv::Mat() : sigma.clone();
   stored.pose = pose;
+  stored.centroid = centroid;
   stored.keyframe = m.NewKeyframe(pose);
   if (stored.keyframe) stored.normals = normals;
   status.keyframe = stored.keyframe;
@@ -630,7 +642,7 @@ LoopClosureReport Stitcher::CloseLoops(const ProgressCallback& progress) {
         const Impl::Stored& b = m.accepted[m.keyframes[j]];
         const bool consecutive = j == i - 1;
         if (consecutive ||
-            ((a.pose.translation() - b.pose.translation()).norm() < m.options.loop_distance_mm &&
+            ((a.Seen() - b.Seen()).norm() < m.options.loop_distance_mm &&
              AngleDeg(ViewDirection(a.pose), ViewDirection(b.pose)) < m.options.loop_angle_deg)) {
           pairs.push_back({i, j});
         }

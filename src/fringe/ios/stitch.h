@@ -57,10 +57,11 @@ struct StitchOptions {
   /// this many other starts (0 = no re-localisation): the last pose moved 1, 2 and 3 mm
   /// sideways in 8 directions, then the keyframes' poses, the most recent first.
   int relocalization_attempts = 48;
-  /// Loop closure: keyframe pairs whose camera centres are within this distance and whose
-  /// view directions within this angle are registered against each other (> 0).
-  double loop_distance_mm = 9.0;
-  double loop_angle_deg = 60.0;
+  /// Loop closure: keyframe pairs that look at points within this distance of each other
+  /// (the centroids of what they see) and whose view directions are within this angle are
+  /// registered against each other (> 0).
+  double loop_distance_mm = 6.0;
+  double loop_angle_deg = 70.0;
   bool fuse = true;  ///< fuse patches into the TSDF as they come (false: only at the end).
   /// The TSDF fuses each patch averaged over fuse_binning² pixels (on the matching coarser
   /// camera), [1, 8]: with the probe's ≈ 30 µm pixels and a 60 µm voxel, 2 loses no detail,

@@ -420,15 +420,8 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
       n = (e.reference_from_scan.linear() * n.cast<double>()).cast<float>();
     ArchDeviationPicture picture;
     picture.upper_jaw = jaw == Jaw::kUpper;
-    char title[200];
-    std::snprintf(title,
-                  sizeof(title),
-                  "%s jaw, seed %llu: trueness RMS %.1f um, (P90-P10)/2 %.1f um",
-                  jaw_name.c_str(),
-                  static_cast<unsigned long long>(job.seed),
-                  1000.0 * e.rms_mm,
-                  1000.0 * e.range_mm);
-    picture.title = title;
+    picture.title = jaw_name + " jaw, arch seed " + std::to_string(job.seed) + ", " +
+                    std::to_string(accepted) + " patches: " + e.BriefReport();
     const cv::Mat image = RenderArchDeviation(aligned, e.distances_mm, picture);
     FRINGE_CHECK_AS(IoError, cv::imwrite((jaw_dir / "deviation.png").string(), image))
         << (jaw_dir / "deviation.png").string() << ": cannot write PNG";
