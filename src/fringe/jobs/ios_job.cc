@@ -90,6 +90,23 @@ Eigen::Isometry3d RandomPoseError(std::mt19937_64& rng, double deg, double mm) {
   return e;
 }
 
+// cam_from_jaw halfway through the last `steps` images of the patch (the finest frequency of a
+// hierarchical set).
+Eigen::Isometry3d ReconstructedPose(const PatchCapture& capture, int steps) {
+  const int n = static_cast<int>(capture.cam_from_jaw.size());
+  const double middle = n - 0.5 * (std::min(steps, n) + 1);
+  const int a = std::clamp(static_cast<int>(std::floor(middle)), 0, n - 1);
+  const int b = std::min(a + 1, n - 1);
+  const double t = middle - a;
+  const Eigen::Isometry3d& pa = capture.cam_from_jaw[a];
+  const Eigen::Isometry3d& pb = capture.cam_from_jaw[b];
+  Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
+  pose.linear() =
+      Eigen::Quaterniond(pa.linear()).slerp(t, Eigen::Quaterniond(pb.linear())).toRotationMatrix();
+  pose.translation() = (1.0 - t) * pa.translation() + t * pb.translation();
+  return pose;
+}
+
 nlohmann::json EvaluationJson(const DentalEvaluation& e) {
   nlohmann::json teeth = nlohmann::json::array();
   for (const ToothTrueness& t : e.teeth) {
@@ -285,7 +302,12 @@ nlohmann::json RunIosScanJob(const IosScanJob& job, const ProgressCallback& prog
       map.xyz = r.xyz;
       map.valid = r.valid;
       std::optional<Eigen::Isometry3d> prior;
-      const Eigen::Isometry3d true_jaw_from_cam = capture.middle_cam_from_jaw.inverse();
+      // The pose the reconstruction shows: the finest frequency's images fix each point's
+      // phase (the coarser ones only pick its fringe order), so it is the probe's pose in the
+      // middle of those images, not of the whole patch.
+      const Eigen::Isometry3d true_jaw_from_cam =
+          job.motion ? ReconstructedPose(capture, job.set.steps).inverse()
+                     : capture.middle_cam_from_jaw.inverse();
       if (jaw_from_world && job.tracker_error_deg >= 0.0) {
         prior = jaw_from_world->inverse() * true_jaw_from_cam *
                 RandomPoseError(tracker_rng, job.tracker_error_deg, job.tracker_error_mm);
