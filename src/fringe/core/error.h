@@ -51,6 +51,13 @@ inline bool Fail(std::string* why, std::string message) {
   return false;
 }
 
+/// A number as IsValid messages show it: the shortest ostream text ("1.5", "-1", "1e-05").
+inline std::string FormatNumber(double value) {
+  std::ostringstream s;
+  s << value;
+  return s.str();
+}
+
 namespace internal {
 
 /// Collects a message and throws `E` when the full expression ends.

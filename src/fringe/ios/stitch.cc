@@ -26,11 +26,7 @@ using Matrix6d = Eigen::Matrix<double, 6, 6>;
 using Vector6d = Eigen::Matrix<double, 6, 1>;
 constexpr double kDeg = std::numbers::pi / 180.0;
 
-std::string Num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string Num(double v) { return FormatNumber(v); }
 
 // Products of many rigid motions drift off the rotation group by rounding; back onto it.
 Eigen::Isometry3d Rigid(const Eigen::Isometry3d& pose) {
@@ -515,6 +511,14 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
   Eigen::Vector3d centroid = Eigen::Vector3d::Zero();
   for (const Sample& sample : samples) centroid += sample.point;
   if (!samples.empty()) centroid /= static_cast<double>(samples.size());
+  auto record = [&status](const Alignment& a) {
+    status.iterations = a.iterations;
+    status.correspondences = a.correspondences;
+    status.overlap = a.overlap;
+    status.rms_mm = a.rms_mm;
+    status.residual_sigma_mm = a.sigma_mm;
+    status.constraint = a.constraint;
+  };
   Eigen::Isometry3d pose = Eigen::Isometry3d::Identity();
   if (!m.accepted.empty()) {
     status.predicted = prior ? *prior : m.Predict();
@@ -558,24 +562,14 @@ PatchStatus Stitcher::AddPatch(const OrganizedMap& map,
         }
       }
       if (!ok) {
-        status.iterations = a.iterations;
-        status.correspondences = a.correspondences;
-        status.overlap = a.overlap;
-        status.rms_mm = a.rms_mm;
-        status.residual_sigma_mm = a.sigma_mm;
-        status.constraint = a.constraint;
+        record(a);
         return reject(attempts > 0 ? reason + "; not found again from " + std::to_string(attempts) +
                                          " other starts"
                                    : reason);
       }
     }
     pose = a.world_from_source;
-    status.iterations = a.iterations;
-    status.correspondences = a.correspondences;
-    status.overlap = a.overlap;
-    status.rms_mm = a.rms_mm;
-    status.residual_sigma_mm = a.sigma_mm;
-    status.constraint = a.constraint;
+    record(a);
   } else {
     status.overlap = 1.0;
     status.constraint = 1.0;

@@ -24,11 +24,7 @@ double SmoothStep(double x) {
   x = std::clamp(x, 0.0, 1.0);
   return x * x * (3.0 - 2.0 * x);
 }
-std::string Num(double x) {
-  std::ostringstream s;
-  s << x;
-  return s.str();
-}
+std::string Num(double v) { return FormatNumber(v); }
 
 // ---------------------------------------------------------------------------------------
 // The teeth: kinds, textbook sizes, how each sits in the arch.

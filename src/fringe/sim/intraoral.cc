@@ -23,11 +23,7 @@ constexpr NamedValue<ScanPass> kPassNames[] = {{ScanPass::kOcclusal, "occlusal"}
                                                {ScanPass::kLingual, "lingual"},
                                                {ScanPass::kBite, "bite"}};
 
-std::string Num(double v) {
-  std::ostringstream s;
-  s << v;
-  return s.str();
-}
+std::string Num(double v) { return FormatNumber(v); }
 
 bool Positive(double v) { return std::isfinite(v) && v > 0.0; }
 bool NonNegative(double v) { return std::isfinite(v) && v >= 0.0; }

@@ -76,10 +76,12 @@ void AddTruthPhase(std::span<const PatternSpec> patterns,
 
 }  // namespace
 
-Simulation Simulate(const Scene& scene,
-                    std::span<const PatternSpec> patterns,
-                    const SimulationOptions& options,
-                    const ProgressCallback& progress) {
+namespace {
+
+// The patterns, scene and options valid, and a pose per image for a moving scene.
+void CheckSimulationInputs(const Scene& scene,
+                           std::span<const PatternSpec> patterns,
+                           const SimulationOptions& options) {
   std::string why;
   for (size_t k = 0; k < patterns.size(); ++k) {
     FRINGE_CHECK(patterns[k].IsValid(&why)) << "pattern " << k << ": " << why;
@@ -90,25 +92,14 @@ Simulation Simulate(const Scene& scene,
     FRINGE_CHECK_GE(scene.frames.poses.size(), patterns.size())
         << "frames.poses: one pose per image needed";
   }
-  const SceneTracer tracer(scene.objects);
-  return Simulate(scene, patterns, tracer, options, progress);
 }
 
-Simulation Simulate(const Scene& scene,
-                    std::span<const PatternSpec> patterns,
-                    const SceneTracer& tracer,
-                    const SimulationOptions& options,
-                    const ProgressCallback& progress) {
-  std::string why;
-  for (size_t k = 0; k < patterns.size(); ++k) {
-    FRINGE_CHECK(patterns[k].IsValid(&why)) << "pattern " << k << ": " << why;
-  }
-  FRINGE_CHECK(scene.IsValid(&why)) << "scene: " << why;
-  FRINGE_CHECK(options.IsValid(&why)) << "simulation options: " << why;
-  if (!scene.frames.poses.empty()) {
-    FRINGE_CHECK_GE(scene.frames.poses.size(), patterns.size())
-        << "frames.poses: one pose per image needed";
-  }
+// Simulate with the inputs checked and the tracer built.
+Simulation SimulateChecked(const Scene& scene,
+                           std::span<const PatternSpec> patterns,
+                           const SceneTracer& tracer,
+                           const SimulationOptions& options,
+                           const ProgressCallback& progress) {
   Simulation simulation;
   simulation.images.resize(patterns.size());
   if (scene.frames.IsStatic()) {
@@ -139,6 +130,26 @@ Simulation Simulate(const Scene& scene,
                 scene.calibration.projector.height,
                 &simulation.truth);
   return simulation;
+}
+
+}  // namespace
+
+Simulation Simulate(const Scene& scene,
+                    std::span<const PatternSpec> patterns,
+                    const SimulationOptions& options,
+                    const ProgressCallback& progress) {
+  CheckSimulationInputs(scene, patterns, options);
+  const SceneTracer tracer(scene.objects);
+  return SimulateChecked(scene, patterns, tracer, options, progress);
+}
+
+Simulation Simulate(const Scene& scene,
+                    std::span<const PatternSpec> patterns,
+                    const SceneTracer& tracer,
+                    const SimulationOptions& options,
+                    const ProgressCallback& progress) {
+  CheckSimulationInputs(scene, patterns, options);
+  return SimulateChecked(scene, patterns, tracer, options, progress);
 }
 
 std::string SimulationImageName(int index) {
